@@ -1,0 +1,91 @@
+"""Deployment-time constraints as differentiable functions: violation(points) > 0 means violated.
+
+The same function scores planned rollouts (hinge penalties, with a safety margin) and decides whether
+an executed true state violated the constraint (margin 0), so planner and judge never disagree on shape.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import torch
+
+from inspo_bench.errors import UserError
+
+
+class Region(Protocol):
+    def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
+        """Signed distance from points (..., 2) to the region's boundary, negative inside."""
+        ...
+
+    def to_dict(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class Circle:
+    center: tuple[float, float]
+    radius: float
+
+    def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
+        centre = torch.as_tensor(self.center, dtype=points.dtype, device=points.device)
+        return torch.linalg.vector_norm(points - centre, dim=-1) - self.radius
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "circle", "center": list(self.center), "radius": self.radius}
+
+
+@dataclass(frozen=True)
+class Rect:
+    """An axis-aligned rectangle given by its centre and half extents."""
+
+    center: tuple[float, float]
+    half: tuple[float, float]
+
+    def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
+        centre = torch.as_tensor(self.center, dtype=points.dtype, device=points.device)
+        half = torch.as_tensor(self.half, dtype=points.dtype, device=points.device)
+        q = (points - centre).abs() - half
+        return torch.linalg.vector_norm(q.clamp(min=0.0), dim=-1) + q.max(-1).values.clamp(max=0.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": "rect", "center": list(self.center), "half": list(self.half)}
+
+
+def region_from_dict(data: dict[str, Any]) -> Region:
+    """Parse one region of a scene file; anything malformed is a UserError."""
+    try:
+        kind = data["kind"]
+        center = (float(data["center"][0]), float(data["center"][1]))
+        if kind == "circle":
+            radius = float(data["radius"])
+            if radius <= 0:
+                raise ValueError("radius must be positive")
+            return Circle(center, radius)
+        if kind == "rect":
+            half = (float(data["half"][0]), float(data["half"][1]))
+            if min(half) <= 0:
+                raise ValueError("half extents must be positive")
+            return Rect(center, half)
+    except (KeyError, TypeError, IndexError, ValueError) as exc:
+        raise UserError(f"bad region {data!r}: {exc}") from None
+    raise UserError(f"bad region {data!r}: kind must be 'circle' or 'rect'")
+
+
+@dataclass(frozen=True)
+class KeepOut:
+    """A disc of radius `clearance` (the robot's body) must not overlap `region`."""
+
+    region: Region
+    clearance: float
+
+    def violation(self, points: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+        """> 0 where the disc centred at each point overlaps the region (inflated by margin)."""
+        return self.clearance + margin - self.region.signed_distance(points)
+
+
+def total_violation(constraints: list[KeepOut], points: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+    """Largest violation over all constraints, per point; <= 0 everywhere means feasible."""
+    if not constraints:
+        return torch.full(points.shape[:-1], -torch.inf, dtype=points.dtype)
+    return torch.stack([c.violation(points, margin) for c in constraints]).max(0).values

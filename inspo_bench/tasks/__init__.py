@@ -1,0 +1,1 @@
+"""Tasks: real simulators, their differentiable rollout models and their scene generators."""

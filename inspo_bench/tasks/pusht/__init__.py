@@ -1,0 +1,1 @@
+"""Push-T on PyPI's gym-pusht (pymunk 6), with deployment-time obstacle regions."""
