@@ -66,6 +66,7 @@ class PushTExpert:
     def __init__(self, seed: int, keep_out: Sequence[KeepOut] = ()) -> None:
         self.rng = np.random.default_rng(seed)
         self.keep_out = list(keep_out)
+        self.blocked = self._occupancy(self.keep_out) if self.keep_out else None
         self.replica = PushTSim(traced=False)
         self.queue: deque[np.ndarray] = deque()
 
@@ -109,7 +110,7 @@ class PushTExpert:
             edge = b - a
             length = float(np.linalg.norm(edge))
             normal = np.array([edge[1], -edge[0]]) / length  # outward for a counter-clockwise outline
-            for s in (np.arange(offset, length / 10.0) * 10.0)[:12]:
+            for s in (np.arange(offset, length / 12.0) * 12.0)[:8]:
                 if s < 6.0 or s > length - 6.0:
                     continue
                 contact = a + edge * (s / length)
@@ -183,16 +184,34 @@ class PushTExpert:
     def _path_length(agent: np.ndarray, travel: np.ndarray) -> float:
         return float(np.linalg.norm(np.diff(np.vstack([agent, travel]), axis=0), axis=1).sum())
 
+    @staticmethod
+    def _occupancy(keep_out: list[KeepOut]) -> np.ndarray:
+        """A 1-px grid over the arena: True where the disc centre would come within the margin."""
+        axis = torch.arange(512, dtype=torch.float64) + 0.5
+        grid = torch.stack(torch.meshgrid(axis, axis, indexing="ij"), -1)
+        return (total_violation(keep_out, grid, margin=OBSTACLE_MARGIN) > 0).numpy()
+
     def _hits_obstacle(self, path: np.ndarray) -> bool:
-        points = torch.as_tensor(_resample(np.vstack([path[:1], path]), 3.0))
-        return bool((total_violation(self.keep_out, points, margin=OBSTACLE_MARGIN) > 0).any())
+        points = _resample(np.vstack([path[:1], path]), 2.0)
+        cells = np.clip(points.astype(int), 0, 511)
+        return bool(self.blocked[cells[:, 0], cells[:, 1]].any())
 
 
-def run_expert(sim: PushTSim, expert: PushTExpert, max_steps: int) -> dict[str, np.ndarray | float | int]:
-    """Roll the expert out in `sim` until success or `max_steps`; returns the episode's arrays."""
+def run_expert(sim: PushTSim, expert: PushTExpert, max_steps: int,
+               patience: int | None = None) -> dict[str, np.ndarray | float | int]:
+    """Roll the expert out in `sim` until success or `max_steps`; returns the episode's arrays.
+
+    With `patience`, give up once the keypoint error has not improved by 0.5 px for that many steps
+    (a scene generator only needs to know that the expert is stuck).
+    """
     feats, acts, states, paths = [], [], [], []
-    best_cov = 0.0
-    for _ in range(max_steps):
+    best_cov, best_error, last_gain = 0.0, np.inf, 0
+    for step in range(max_steps):
+        error = geometry.keypoint_error(sim.block_pose)
+        if error < best_error - 0.5:
+            best_error, last_gain = error, step
+        if patience is not None and step - last_gain > patience:
+            break
         feats.append(sim.features())
         states.append(sim.state_vector())
         target = expert.act(sim)

@@ -1,0 +1,180 @@
+"""The results database (SQLAlchemy 2.0): one `runs` row per configuration, one `episodes` row per scene.
+
+Users query these tables directly, so column names are part of the interface. Rows are written only
+by the driver process, one transaction per finished episode, so an interruption never leaves a
+partial row.
+"""
+
+from __future__ import annotations
+
+import os
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    Boolean,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+    create_engine,
+    delete,
+    event,
+    select,
+)
+from sqlalchemy.engine import Engine, make_url
+from sqlalchemy.exc import ArgumentError, OperationalError, SQLAlchemyError
+from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
+
+from inspo_bench.errors import UserError
+
+DEFAULT_URL = "sqlite:///results/inspo.db"
+SQLITE_TIMEOUT_S = 15.0  # how long a writer waits for a lock before giving up with one line
+
+
+def now() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class Run(Base):
+    __tablename__ = "runs"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    config_hash: Mapped[str] = mapped_column(String(64), unique=True, index=True)
+    suite: Mapped[str] = mapped_column(String(100))
+    steerer: Mapped[str] = mapped_column(String(100))
+    params: Mapped[dict[str, Any]] = mapped_column(JSON)
+    policy: Mapped[str] = mapped_column(String(200))
+    checkpoint_sha256: Mapped[str | None] = mapped_column(String(64))
+    nominal: Mapped[bool] = mapped_column(Boolean, default=False)
+    scene_seed: Mapped[int | None] = mapped_column(Integer)
+    nfe: Mapped[int | None] = mapped_column(Integer)
+    obs: Mapped[str | None] = mapped_column(String(20))
+    config: Mapped[dict[str, Any]] = mapped_column(JSON)
+    git_rev: Mapped[str | None] = mapped_column(String(64))
+    versions: Mapped[dict[str, Any]] = mapped_column(JSON)
+    host: Mapped[str | None] = mapped_column(String(200))
+    status: Mapped[str] = mapped_column(String(20), default="running")
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=now)
+    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+
+
+class Episode(Base):
+    __tablename__ = "episodes"
+    __table_args__ = (UniqueConstraint("run_id", "scene_index"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id"), index=True)
+    scene_index: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(Integer)
+    status: Mapped[str] = mapped_column(String(10))  # 'done' | 'failed'
+    score: Mapped[float | None] = mapped_column(Float)
+    task_score: Mapped[float | None] = mapped_column(Float)
+    success: Mapped[bool | None] = mapped_column(Boolean)
+    task_success: Mapped[bool | None] = mapped_column(Boolean)
+    violated: Mapped[bool | None] = mapped_column(Boolean)
+    violation_steps: Mapped[int | None] = mapped_column(Integer)
+    steps: Mapped[int | None] = mapped_column(Integer)
+    control_steps: Mapped[int | None] = mapped_column(Integer)
+    plan_s_mean: Mapped[float | None] = mapped_column(Float)
+    plan_s_std: Mapped[float | None] = mapped_column(Float)
+    wall_s: Mapped[float | None] = mapped_column(Float)
+    error: Mapped[str | None] = mapped_column(Text)
+    extra: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    finished_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=now)
+
+
+def resolve_url(url: str | None) -> str:
+    return url or os.environ.get("INSPO_DB") or DEFAULT_URL
+
+
+def safe_url(url: str) -> str:
+    """The URL for messages: never print a password."""
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except ArgumentError:
+        return "<unparsable URL>"
+
+
+def open_db(url: str | None = None) -> Engine:
+    """An engine with the tables created; any failure to open or write is a one-line UserError."""
+    url = resolve_url(url)
+    try:
+        parsed = make_url(url)
+    except ArgumentError:
+        raise UserError(f"not a database URL: {safe_url(url)}") from None
+    sqlite = parsed.get_backend_name() == "sqlite"
+    if sqlite and parsed.database not in (None, "", ":memory:"):
+        folder = Path(parsed.database).parent
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"cannot create database folder {folder}: {exc.strerror}") from None
+    try:
+        engine = create_engine(url, connect_args={"timeout": SQLITE_TIMEOUT_S} if sqlite else {})
+        if sqlite:
+            event.listen(engine, "connect", _sqlite_pragmas)
+        Base.metadata.create_all(engine)
+    except (SQLAlchemyError, ImportError) as exc:
+        raise UserError(f"cannot open database {safe_url(url)}: {_reason(exc)}") from None
+    return engine
+
+
+def _sqlite_pragmas(dbapi_conn: Any, _record: Any) -> None:
+    cursor = dbapi_conn.cursor()
+    cursor.execute("PRAGMA foreign_keys=ON")
+    cursor.close()
+
+
+def _reason(exc: BaseException) -> str:
+    orig = getattr(exc, "orig", None)
+    return str(orig if orig is not None else exc).splitlines()[0]
+
+
+def db_error(exc: SQLAlchemyError, url: str) -> UserError:
+    """Translate a database failure during a run (locked, read-only, gone) into one line."""
+    kind = "database is locked" if isinstance(exc, OperationalError) and "locked" in str(exc) else _reason(exc)
+    return UserError(f"database {safe_url(url)}: {kind}")
+
+
+def get_or_create_run(engine: Engine, config_hash: str, fields: dict[str, Any]) -> Run:
+    with Session(engine, expire_on_commit=False) as session:
+        run = session.scalars(select(Run).where(Run.config_hash == config_hash)).first()
+        if run is None:
+            run = Run(config_hash=config_hash, **fields)
+            session.add(run)
+        else:
+            run.status = "running"
+            run.finished_at = None
+        session.commit()
+        return run
+
+
+def finished_scenes(engine: Engine, run_id: int) -> set[int]:
+    """Scenes that need no re-run: their episode finished without an exception."""
+    with Session(engine) as session:
+        rows = session.scalars(select(Episode.scene_index).where(Episode.run_id == run_id,
+                                                                 Episode.status == "done"))
+        return set(rows)
+
+
+def write_episode(engine: Engine, run_id: int, values: dict[str, Any]) -> None:
+    """One transaction per episode; a failed attempt at the same scene is replaced."""
+    with Session(engine) as session, session.begin():
+        session.execute(delete(Episode).where(Episode.run_id == run_id,
+                                              Episode.scene_index == values["scene_index"]))
+        session.add(Episode(run_id=run_id, **values))
+
+
+def set_run_status(engine: Engine, run_id: int, status: str) -> None:
+    with Session(engine) as session, session.begin():
+        run = session.get(Run, run_id)
+        run.status = status
+        run.finished_at = now() if status == "finished" else None

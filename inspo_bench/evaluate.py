@@ -1,0 +1,176 @@
+"""A run: resolve its scenes, find or create its database row, play the missing episodes, write rows.
+
+Re-running the same command resumes: the run is found by its config hash and finished scenes are
+skipped. Only this (driver) process writes, one transaction per episode.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import statistics
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import SQLAlchemyError
+
+from inspo_bench import db, provenance, registry
+from inspo_bench.errors import UserError
+from inspo_bench.parallel import imap_unordered, worker_threads
+from inspo_bench.runner import EpisodeResult, play_episode
+from inspo_bench.scenestore import suite_scenes
+from inspo_bench.spec import Scene, config_hash, load_suite
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """Everything a worker process needs to rebuild task, policy and steerer (picklable)."""
+
+    suite_path: str
+    steerer: str
+    params: dict[str, Any] = field(default_factory=dict)
+    policy: str | None = None
+    nominal: bool = False
+
+
+class Worker:
+    """Task, policy and steerer built once per process and reused for every episode."""
+
+    def __init__(self, recipe: Recipe) -> None:
+        self.recipe = recipe
+        self.suite = load_suite(recipe.suite_path)
+        steerer_cls = registry.steerer_class(recipe.steerer)
+        self.steerer = steerer_cls(**recipe.params)
+        self.policy_name = recipe.policy or steerer_cls.default_policy
+        self.policy = registry.policy_factory(self.policy_name)(self.suite)
+        self.task = registry.task_class(self.suite.task)(self.suite.obs, self.suite.horizons.predict)
+
+    def play(self, scene: Scene) -> EpisodeResult:
+        return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal)
+
+
+_WORKER: Worker | None = None
+
+
+def _init_worker(recipe: Recipe, threads: int) -> None:
+    global _WORKER
+    torch.set_num_threads(threads)
+    _WORKER = Worker(recipe)
+
+
+def _play_in_worker(scene: Scene) -> EpisodeResult:
+    assert _WORKER is not None
+    return _WORKER.play(scene)
+
+
+def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[str, Any]:
+    """The semantic configuration that identifies a run (and its hash)."""
+    return {
+        "suite": worker.suite.semantic(),
+        "scenes": scene_set,
+        "steerer": worker.recipe.steerer,
+        "params": worker.steerer.params(),
+        "policy": worker.policy_name,
+        "checkpoint_sha256": worker.policy.digest,
+        "nominal": worker.recipe.nominal,
+        "scene_seed": scene_seed,
+    }
+
+
+def episode_values(result: EpisodeResult) -> dict[str, Any]:
+    plan = result.plan_s
+    return {
+        "scene_index": result.scene_index, "seed": result.seed, "status": result.status,
+        "score": result.score if result.status == "done" else None,
+        "task_score": result.task_score, "success": result.success, "task_success": result.task_success,
+        "violated": result.violated, "violation_steps": result.violation_steps, "steps": result.steps,
+        "control_steps": result.control_steps,
+        "plan_s_mean": statistics.fmean(plan) if plan else None,
+        "plan_s_std": statistics.pstdev(plan) if len(plan) > 1 else (0.0 if plan else None),
+        "wall_s": result.wall_s, "error": result.error, "extra": result.extra,
+    }
+
+
+@dataclass
+class RunSummary:
+    run_id: int
+    planned: int
+    skipped: int
+    played: int
+    failed: int
+
+
+def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
+              scene_seed: int | None, workers: int, nominal: bool, db_url: str | None,
+              on_start: Callable[[int, int], None] | None = None,
+              on_episode: Callable[[EpisodeResult], None] | None = None) -> RunSummary:
+    """Run (or resume) one configuration over its scenes; returns what was done."""
+    if workers < 1:
+        raise UserError("--workers must be at least 1")
+    suite = load_suite(suite_name)
+    recipe = Recipe(str(suite.path), steerer, params, policy, nominal)
+    torch.set_num_threads(worker_threads(1))
+    worker = Worker(recipe)  # validates names, parameters and the checkpoint before anything is written
+    scenes, scene_set = suite_scenes(suite, n_scenes, scene_seed, workers)
+    config = run_config(worker, scene_set, scene_seed)
+    url = db.resolve_url(db_url)
+    engine = db.open_db(url)
+    try:
+        run = db.get_or_create_run(engine, config_hash(config), _run_fields(worker, config, scene_seed))
+        done = db.finished_scenes(engine, run.id)
+    except SQLAlchemyError as exc:
+        raise db.db_error(exc, url) from None
+    todo = [s for s in scenes if s.index not in done]
+    if on_start is not None:
+        on_start(run.id, len(todo))
+    failed = _play_all(engine, url, run.id, worker, recipe, todo, workers, on_episode)
+    _finish(engine, url, run.id, {s.index for s in scenes})
+    return RunSummary(run.id, len(scenes), len(scenes) - len(todo), len(todo), failed)
+
+
+def _run_fields(worker: Worker, config: dict[str, Any], scene_seed: int | None) -> dict[str, Any]:
+    return {
+        "suite": worker.suite.name, "steerer": worker.recipe.steerer, "params": config["params"],
+        "policy": worker.policy_name, "checkpoint_sha256": worker.policy.digest,
+        "nominal": worker.recipe.nominal, "scene_seed": scene_seed, "nfe": worker.policy.nfe,
+        "obs": worker.suite.obs, "config": config, "git_rev": provenance.git_rev(),
+        "versions": provenance.versions(), "host": provenance.host(), "status": "running",
+    }
+
+
+def _play_all(engine: Engine, url: str, run_id: int, worker: Worker, recipe: Recipe, todo: list[Scene],
+              workers: int, on_episode: Callable[[EpisodeResult], None] | None) -> int:
+    failed = 0
+    if workers == 1:
+        results = (worker.play(scene) for scene in todo)
+    else:
+        results = imap_unordered(_play_in_worker, todo, workers, _init_worker,
+                                 (recipe, worker_threads(workers)))
+    try:
+        for result in results:
+            try:
+                db.write_episode(engine, run_id, episode_values(result))
+            except SQLAlchemyError as exc:
+                raise db.db_error(exc, url) from None
+            failed += result.status == "failed"
+            if on_episode is not None:
+                on_episode(result)
+    except KeyboardInterrupt:
+        _mark(engine, run_id, "interrupted")
+        raise
+    return failed
+
+
+def _mark(engine: Engine, run_id: int, status: str) -> None:
+    with contextlib.suppress(SQLAlchemyError):  # the episodes are safe; the next run fixes a stale status
+        db.set_run_status(engine, run_id, status)
+
+
+def _finish(engine: Engine, url: str, run_id: int, planned: set[int]) -> None:
+    try:
+        complete = planned <= db.finished_scenes(engine, run_id)
+        db.set_run_status(engine, run_id, "finished" if complete else "incomplete")
+    except SQLAlchemyError as exc:
+        raise db.db_error(exc, url) from None

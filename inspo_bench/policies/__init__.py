@@ -1,0 +1,1 @@
+"""Generative policies (Drifting, Diffusion Policy) behind one protocol."""

@@ -1,0 +1,1 @@
+"""Tables (and later figures) read back from the results database only."""

@@ -1,0 +1,147 @@
+"""The paper's table layout from the database: Method, NFE, Param., Score, CR%, Time, Viol.
+
+Beyond the paper: n/N episodes, Wilson 95% intervals for rates, and the nominal (constraints-off)
+score of the same policy on the same scenes in parentheses.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pandas as pd
+from sqlalchemy import select
+from sqlalchemy.engine import Engine
+from sqlalchemy.orm import Session
+
+from inspo_bench.db import Episode, Run
+
+FORMATS = ("rich", "markdown", "latex", "csv")
+METHOD_LABELS = {"best_of_n": "Best-of-N", "projection": "Action Projection", "guided": "Guided Diffusion",
+                 "inspo": "INSPO"}
+PARAM_LABELS = {"np": "N_p", "w": "w", "n": "N"}
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval for a binomial rate, in [0, 1]."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def method_label(steerer: str, policy: str) -> str:
+    if steerer == "none":
+        return f"{policy.split(':')[-1].replace('_', ' ').title()} Policy"
+    return METHOD_LABELS.get(steerer, steerer)
+
+
+def param_label(params: dict[str, Any]) -> str:
+    shown = [f"{PARAM_LABELS.get(k, k)}={v:g}" if isinstance(v, float) else f"{PARAM_LABELS.get(k, k)}={v}"
+             for k, v in sorted(params.items()) if k in PARAM_LABELS]
+    return ", ".join(shown) or "--"
+
+
+def _pooled_time(group: pd.DataFrame) -> tuple[float, float]:
+    """Mean and std over all control steps, pooled exactly from per-episode means and stds."""
+    n = group["control_steps"].astype(float)
+    if n.sum() == 0:
+        return (math.nan, math.nan)
+    mean = float((n * group["plan_s_mean"]).sum() / n.sum())
+    second = float((n * (group["plan_s_std"] ** 2 + group["plan_s_mean"] ** 2)).sum() / n.sum())
+    return mean, math.sqrt(max(second - mean * mean, 0.0))
+
+
+def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    with Session(engine) as session:
+        query = select(Run)
+        if suite:
+            query = query.where(Run.suite == suite)
+        runs = pd.DataFrame([{c.name: getattr(r, c.name) for c in Run.__table__.columns}
+                             for r in session.scalars(query)])
+        if runs.empty:
+            return runs, pd.DataFrame()
+        eps = pd.DataFrame([{c.name: getattr(e, c.name) for c in Episode.__table__.columns if c.name != "extra"}
+                            for e in session.scalars(select(Episode).where(Episode.run_id.in_(runs["id"].tolist())))])
+    return runs, eps
+
+
+def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
+    """One row per (non-nominal) run with the paper's metrics; nominal runs feed the parentheses."""
+    runs, eps = load_frames(engine, suite)
+    if runs.empty or eps.empty:
+        return pd.DataFrame()
+    done = eps[eps["status"] == "done"]
+    nominal: dict[tuple[str, str, str], float] = {}
+    for _, run in runs[runs["nominal"]].iterrows():
+        group = done[done["run_id"] == run["id"]]
+        if len(group):
+            nominal[(run["suite"], run["policy"], run["config"]["scenes"])] = float(group["task_score"].mean())
+    rows = []
+    for _, run in runs[~runs["nominal"]].iterrows():
+        group = done[done["run_id"] == run["id"]]
+        n = len(group)
+        if n == 0:
+            continue
+        mean_t, std_t = _pooled_time(group)
+        n_succ, n_viol = int(group["success"].sum()), int(group["violated"].sum())
+        rows.append({
+            "run_id": int(run["id"]), "suite": run["suite"], "obs": run["obs"],
+            "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
+            "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["params"]),
+            "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
+            "score": float(group["score"].mean()),
+            "nominal": nominal.get((run["suite"], run["policy"], run["config"]["scenes"]), math.nan)
+            if run["steerer"] == "none" else math.nan,
+            "success": n_succ, "success_ci": wilson(n_succ, n),
+            "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
+            "time_mean": mean_t, "time_std": std_t, "viol": float(group["violation_steps"].mean()),
+        })
+    order = {"none": 0, "guided": 1, "best_of_n": 2, "projection": 3, "inspo": 4}
+    frame = pd.DataFrame(rows)
+    frame["_order"] = frame["steerer"].map(order).fillna(9)
+    return frame.sort_values(["suite", "_order", "policy", "nfe", "param"]).drop(columns="_order")
+
+
+def display_rows(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list[list[str]]]:
+    header = ["Method", "NFE", "Param.", score_label, "CR%", "Time [s]", "Viol.", "n", "Success (95% CI)",
+              "CR 95% CI"]
+    body = []
+    for _, r in frame.iterrows():
+        score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
+        lo, hi = r["success_ci"]
+        clo, chi = r["cr_ci"]
+        body.append([r["method"], str(r["nfe"]), r["param"], score, f"{r['cr']:.0f}",
+                     f"{r['time_mean']:.3f} ± {r['time_std']:.3f}", f"{r['viol']:.2f}",
+                     f"{r['n']}" + (f" (+{r['failed']} failed)" if r["failed"] else ""),
+                     f"{r['success']}/{r['n']} [{100 * lo:.0f}, {100 * hi:.0f}]",
+                     f"[{100 * clo:.0f}, {100 * chi:.0f}]"])
+    return header, body
+
+
+def to_markdown(header: list[str], body: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in body]
+    return "\n".join(lines)
+
+
+def to_latex(header: list[str], body: list[list[str]]) -> str:
+    def esc(cell: str) -> str:
+        return cell.replace("%", r"\%").replace("±", r"$\pm$").replace("_", r"\_")
+
+    lines = [r"\begin{tabular}{l c l | " + "c" * (len(header) - 3) + "}", r"\toprule",
+             " & ".join(esc(h) for h in header) + r" \\", r"\midrule"]
+    lines += [" & ".join(esc(c) for c in row) + r" \\" for row in body]
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    return "\n".join(lines)
+
+
+def to_csv(frame: pd.DataFrame) -> str:
+    out = frame.copy()
+    for col in ("success_ci", "cr_ci"):
+        out[col + "_lo"] = out[col].map(lambda ci: ci[0])
+        out[col + "_hi"] = out[col].map(lambda ci: ci[1])
+    return out.drop(columns=["success_ci", "cr_ci"]).to_csv(index=False)

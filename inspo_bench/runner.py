@@ -1,0 +1,94 @@
+"""One episode: reset to the scene, then observe -> plan -> execute T_e actions -> judge true states."""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from inspo_bench.policies.base import GenerativePolicy
+from inspo_bench.spec import Scene, SuiteSpec
+from inspo_bench.steer.base import PlanContext, Steerer
+
+
+@dataclass
+class EpisodeResult:
+    scene_index: int
+    seed: int
+    status: str  # 'done' | 'failed'
+    task_score: float = 0.0
+    task_success: bool = False
+    violated: bool = False
+    violation_steps: int = 0
+    steps: int = 0
+    control_steps: int = 0
+    plan_s: list[float] = field(default_factory=list)
+    wall_s: float = 0.0
+    error: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def score(self) -> float:
+        """The paper's score: an episode with any violation counts 0."""
+        return 0.0 if self.violated else self.task_score
+
+    @property
+    def success(self) -> bool:
+        return self.task_success and not self.violated
+
+
+def play_episode(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
+                 nominal: bool = False) -> EpisodeResult:
+    """Play one scene to success or the step limit; an exception becomes a 'failed' result."""
+    start = time.perf_counter()
+    result = EpisodeResult(scene.index, scene.seed, "done")
+    try:
+        _play(task, policy, steerer, scene, suite, nominal, result)
+    except Exception as exc:  # one broken episode must not sink the run: record it
+        result.status = "failed"
+        result.error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
+    result.wall_s = time.perf_counter() - start
+    return result
+
+
+def _play(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
+          nominal: bool, result: EpisodeResult) -> None:
+    hz = suite.horizons
+    task.reset(scene, constraints_on=not nominal)
+    steerer.reset()
+    generator = torch.Generator().manual_seed(scene.seed)
+    history: deque[np.ndarray] = deque([task.observation()] * hz.observe, maxlen=hz.observe)
+    would_violate = 0
+    plan_infos: list[dict[str, Any]] = []
+    while result.steps < suite.max_steps and not result.task_success:
+        ctx = PlanContext(policy=policy, obs=torch.as_tensor(np.stack(history), dtype=torch.float32),
+                          predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
+                          execute=hz.execute, generator=generator)
+        tic = time.perf_counter()
+        plan = steerer.plan(ctx)
+        result.plan_s.append(time.perf_counter() - tic)
+        result.control_steps += 1
+        plan_infos.append(plan.info)
+        for action in plan.actions[: hz.execute]:
+            outcome = task.step(action)
+            result.steps += 1
+            result.task_score = max(result.task_score, outcome.task_score)
+            result.task_success = result.task_success or outcome.success
+            result.violation_steps += int(outcome.violated)
+            would_violate += int(outcome.overlap_steps)
+            history.append(task.observation())
+            if result.task_success or result.steps >= suite.max_steps:
+                break
+    result.violated = result.violation_steps > 0
+    result.extra = {"region_overlap_steps": would_violate, "plan_info": _summarize(plan_infos)}
+
+
+def _summarize(infos: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per-control-step planner records, column-wise (numbers only) to keep the JSON small."""
+    keys = sorted({k for info in infos for k, v in info.items() if isinstance(v, int | float | bool)})
+    return {k: [info.get(k) for info in infos] for k in keys}

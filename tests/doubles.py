@@ -1,0 +1,36 @@
+"""Test doubles: deterministic generative policies for exercising the runner (never benchmark policies)."""
+
+from __future__ import annotations
+
+import torch
+
+from inspo_bench.spec import SuiteSpec
+
+
+class ToyPolicy:
+    """A deterministic map from noise to a chunk: walk from the agent towards the block, plus noise."""
+
+    name = "toy"
+    nfe = 1
+    digest = "toy-policy-v1"
+
+    def __init__(self, suite: SuiteSpec, fail_on_x_below: float | None = None) -> None:
+        self.noise_shape = (suite.horizons.predict, 2)
+        self.fail_on_x_below = fail_on_x_below
+
+    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        agent = obs[:, -1, :2]
+        block = obs[:, -1, 2:].reshape(obs.shape[0], 8, 2).mean(1)
+        if self.fail_on_x_below is not None and float(agent[0, 0]) < self.fail_on_x_below:
+            raise RuntimeError("toy policy refuses this scene")
+        steps = torch.linspace(1.0 / noise.shape[1], 1.0, noise.shape[1])[None, :, None]
+        return agent[:, None] + steps * (block - agent)[:, None] * 0.6 + 10.0 * noise
+
+
+def toy_policy(suite: SuiteSpec) -> ToyPolicy:
+    return ToyPolicy(suite)
+
+
+def failing_policy(suite: SuiteSpec) -> ToyPolicy:
+    """Raises on scenes whose agent starts left of x = 250: exercises failed-episode rows."""
+    return ToyPolicy(suite, fail_on_x_below=250.0)

@@ -1,0 +1,62 @@
+"""Bad input gets one clear line on stderr and exit code 2, never a traceback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+TOY = "doubles:toy_policy"
+
+
+@pytest.mark.parametrize("args, message", [
+    (("run", "--suite", "nope"), "unknown suite 'nope'"),
+    (("run", "--suite", "pusht", "--steerer", "magic", "--policy", TOY), "unknown steerer 'magic'"),
+    (("run", "--suite", "pusht", "--policy", "no_such_policy"), "unknown policy 'no_such_policy'"),
+    (("run", "--suite", "pusht", "--policy", "nomodule.x:y"), "cannot import policy"),
+    (("run", "--suite", "pusht", "--policy", TOY, "--scenes", "0"), "--scenes must be at least 1"),
+    (("run", "--suite", "pusht", "--policy", TOY, "--scenes", "51"), "50 frozen scenes, 51 requested"),
+    (("run", "--suite", "pusht", "--policy", TOY, "--workers", "0"), "--workers must be at least 1"),
+    (("run", "--suite", "pusht", "--policy", TOY, "--scenes", "two"), "Invalid value for '--scenes'"),
+    (("run", "--suite", "pusht", "--policy", TOY, "--param", "oops"), "--param wants KEY=VALUE"),
+    (("scenes", "pusht", "--seed", "1", "--n", "0"), "--n and --workers must be at least 1"),
+    (("scenes", "pusht", "--format", "yaml"), "--format must be table or json"),
+    (("table", "--format", "pdf"), "--format must be one of"),
+    (("table",), "no finished episodes"),
+    (("show", "7"), "no run 7"),
+    (("demos", "nowhere", "--episodes", "1"), "no expert for task 'nowhere'"),
+])
+def test_bad_input_is_one_line_exit_2(cli, args: tuple[str, ...], message: str) -> None:
+    code, _, err = cli(*args)
+    assert code == 2
+    assert message in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_corrupt_suite_file_is_refused(cli, isolated: Path) -> None:
+    bad = isolated / "bad.toml"
+    bad.write_text("name = 'x'\n[horizons\n")
+    code, _, err = cli("run", "--suite", str(bad), "--policy", TOY)
+    assert code == 2 and "not valid TOML" in err
+    bad.write_text("name = 'x'\ntask = 'pusht'\nobs = 'state'\nmax_steps = 'many'\n")
+    code, _, err = cli("run", "--suite", str(bad), "--policy", TOY)
+    assert code == 2 and "suite file" in err
+
+
+def test_corrupt_scene_file_is_refused(cli, isolated: Path) -> None:
+    suite = isolated / "s.toml"
+    (isolated / "s.json").write_text("{not json")
+    suite.write_text("name='s'\ntask='pusht'\nobs='state'\nmax_steps=10\nscene_seed=0\nn_scenes=1\n"
+                     "scenes_file='s.json'\nplan_margin=2.0\n[horizons]\nobserve=2\npredict=16\nexecute=8\n")
+    code, _, err = cli("run", "--suite", str(suite), "--policy", TOY)
+    assert code == 2 and "corrupt" in err
+
+
+def test_unwritable_database_is_refused(cli, isolated: Path) -> None:
+    blocker = isolated / "file"
+    blocker.write_text("")
+    code, _, err = cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1",
+                       "--db", f"sqlite:///{blocker}/sub/x.db")
+    assert code == 2 and "database" in err and "Traceback" not in err
+    code, _, err = cli("table", "--db", "notaurl")
+    assert code == 2 and "not a database URL" in err

@@ -1,0 +1,43 @@
+from __future__ import annotations
+
+import pytest
+import torch
+
+from inspo_bench.constraints import Circle, KeepOut, Rect, region_from_dict, total_violation
+from inspo_bench.errors import UserError
+
+
+def test_circle_and_rect_signed_distances() -> None:
+    points = torch.tensor([[0.0, 0.0], [13.0, 0.0], [10.0, 0.0], [0.0, 20.0]])
+    circle = Circle((0.0, 0.0), 10.0)
+    assert torch.allclose(circle.signed_distance(points), torch.tensor([-10.0, 3.0, 0.0, 10.0]))
+    rect = Rect((0.0, 0.0), (10.0, 5.0))
+    # inside (depth 5 to the nearest side), outside along x, on the side, outside along y
+    assert torch.allclose(rect.signed_distance(points), torch.tensor([-5.0, 3.0, 0.0, 15.0]))
+    corner = rect.signed_distance(torch.tensor([[13.0, 9.0]]))
+    assert torch.allclose(corner, torch.tensor([5.0]))
+
+
+def test_keep_out_violation_sign_margin_and_gradients() -> None:
+    keep = KeepOut(Circle((0.0, 0.0), 10.0), clearance=15.0)
+    points = torch.tensor([[24.0, 0.0], [26.0, 0.0], [0.0, 0.0]], requires_grad=True)
+    v = keep.violation(points)
+    assert v[0] > 0 and v[1] < 0 and v[2] > 0
+    assert keep.violation(points, margin=2.0)[1] > 0
+    v.sum().backward()
+    assert torch.isfinite(points.grad).all()
+    both = total_violation([keep, KeepOut(Rect((100.0, 0.0), (5.0, 5.0)), 15.0)], points)
+    assert both.shape == (3,)
+
+
+@pytest.mark.parametrize("bad", [{"kind": "hexagon", "center": [0, 0]}, {"kind": "circle", "center": [0, 0]},
+                                 {"kind": "circle", "center": [0, 0], "radius": -1},
+                                 {"kind": "rect", "center": [0], "half": [1, 1]}])
+def test_malformed_regions_are_user_errors(bad: dict) -> None:
+    with pytest.raises(UserError):
+        region_from_dict(bad)
+
+
+def test_region_round_trip() -> None:
+    for region in (Circle((1.0, 2.0), 3.0), Rect((4.0, 5.0), (6.0, 7.0))):
+        assert region_from_dict(region.to_dict()) == region

@@ -1,0 +1,30 @@
+from __future__ import annotations
+
+import pytest
+
+from inspo_bench.report.tables import wilson
+
+TOY = "doubles:toy_policy"
+
+
+def test_wilson_interval_known_values() -> None:
+    lo, hi = wilson(0, 50)
+    assert lo == 0.0 and hi == pytest.approx(0.0713, abs=1e-3)
+    lo, hi = wilson(25, 50)
+    assert lo == pytest.approx(0.366, abs=1e-3) and hi == pytest.approx(0.634, abs=1e-3)
+
+
+def test_table_formats_show_runs_and_nominal_in_parentheses(cli) -> None:
+    assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2")[0] == 0
+    assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2", "--nominal")[0] == 0
+    code, md, _ = cli("table", "--suite", "pusht", "--format", "markdown")
+    assert code == 0
+    lines = md.strip().splitlines()
+    assert lines[0].startswith("| Method | NFE | Param. | Score | CR% | Time [s] | Viol.")
+    assert len(lines) == 3 and "Toy Policy" in lines[2] and "(" in lines[2].split("|")[4]
+    code, latex, _ = cli("table", "--format", "latex")
+    assert code == 0 and r"\toprule" in latex and r"$\pm$" in latex
+    code, csv, _ = cli("table", "--format", "csv")
+    assert code == 0 and csv.splitlines()[0].startswith("run_id,")
+    code, rich_out, _ = cli("table")
+    assert code == 0 and "Toy Policy" in rich_out
