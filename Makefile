@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench scenes demos clean
+.PHONY: install test test-all lint bench nominal-pusht policies scenes demos clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -28,13 +28,26 @@ test-all: install
 lint: install
 	$(VENV)/bin/ruff check inspo_bench tests
 
-# The main job: a real suite through the unsteered policy, then the table.
-# (Until the trained policies land, the runner is exercised with the test double.)
-BENCH_POLICY ?= tests.doubles:toy_policy
+# The main job: the 50 Push-T state scenes through the shipped Drifting policy (constraints on, and
+# off for the nominal reference), then the table.
 bench: install
-	PYTHONPATH=. $(BENCH) run --suite pusht --steerer none --policy $(BENCH_POLICY) --workers 2
-	PYTHONPATH=. $(BENCH) run --suite pusht --steerer none --policy $(BENCH_POLICY) --workers 2 --nominal
+	$(BENCH) run --suite pusht --steerer none --policy drifting --workers 2
+	$(BENCH) run --suite pusht --steerer none --policy drifting --workers 2 --nominal
 	$(BENCH) table --suite pusht --out results/pusht_table.md
+
+# Both unsteered policies, nominal and constrained (Diffusion Policy at 100 NFE takes ~10 min here).
+nominal-pusht: install
+	for p in drifting diffusion; do \
+	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 --nominal && \
+	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 || exit 1; done
+	$(BENCH) table --suite pusht --out results/pusht_table.md
+
+# Retrain the shipped policies (about 50 minutes each, run side by side with one thread each).
+policies: install
+	OMP_NUM_THREADS=1 $(BENCH) train --policy drifting --minutes 50 --eval-every 1500 --eval-episodes 5 \
+	  --final-episodes 20 > results/train_drifting.log 2>&1 & \
+	OMP_NUM_THREADS=1 $(BENCH) train --policy diffusion --batch 256 --minutes 50 --eval-every 3000 \
+	  --eval-episodes 3 --final-episodes 10 > results/train_diffusion.log 2>&1 & wait
 
 # Regenerate the frozen data (deterministic; takes minutes).
 scenes: install

@@ -136,24 +136,82 @@ def demos(
               f"{summary['steps']} steps kept, {summary['seconds']:.0f} s -> {summary['path']}")
 
 
+SWEEP_FLAGS = {  # CLI flag -> steerer/policy parameter; each takes a comma list (one run per value)
+    "np": "np", "kmin": "kmin", "kmax": "kmax", "eta": "eta", "lambda_reg": "lambda_reg",
+    "lambda_c": "lambda_c", "n": "n", "w": "w", "smooth": "smooth", "relin": "relin",
+}
+
+
+def _values(flag: str, raw: str | None) -> list[Any]:
+    """'8,16,32' -> [8, 16, 32]; numbers stay numbers, anything unparsable is a one-line error."""
+    if raw is None:
+        return []
+    values = []
+    for item in raw.split(","):
+        try:
+            values.append(json.loads(item.strip()))
+        except json.JSONDecodeError:
+            raise UserError(f"--{flag.replace('_', '-')} wants numbers separated by commas, got '{raw}'") from None
+        if not isinstance(values[-1], int | float) or isinstance(values[-1], bool):
+            raise UserError(f"--{flag.replace('_', '-')} wants numbers separated by commas, got '{raw}'")
+    return values
+
+
+def _sweep(options: dict[str, str | None], extra: dict[str, Any]) -> list[dict[str, Any]]:
+    """The cartesian product of every comma list: one parameter dict per run."""
+    combos: list[dict[str, Any]] = [dict(extra)]
+    for flag, raw in options.items():
+        values = _values(flag, raw)
+        if values:
+            combos = [{**c, SWEEP_FLAGS.get(flag, flag): v} for c in combos for v in values]
+    return combos
+
+
 @app.command()
 def run(
     suite: Annotated[str, typer.Option("--suite", help="Suite name or path to a suite TOML file.")],
-    steerer: Annotated[str, typer.Option("--steerer", help="Steering method.")] = "none",
+    steerer: Annotated[str, typer.Option("--steerer", help="none | best_of_n | projection | guided | inspo")] = "none",
     policy: Annotated[str | None, typer.Option("--policy", help="Policy name (default: the steerer's).")] = None,
     n_scenes: Annotated[int | None, typer.Option("--scenes", help="First N scenes (default: all).")] = None,
     scene_seed: Annotated[int | None, typer.Option("--scene-seed", help="Use generated scene set S.")] = None,
     workers: Annotated[int, typer.Option("--workers", help="Episode processes (1 = serial).")] = 1,
     nominal: Annotated[bool, typer.Option("--nominal", help="Constraints off: the nominal reference.")] = False,
+    nfe: Annotated[str | None, typer.Option("--nfe", help="Diffusion policy steps (100 DDPM, fewer DDIM).")] = None,
+    np_: Annotated[str | None, typer.Option("--np", help="INSPO particles N_p.")] = None,
+    kmin: Annotated[str | None, typer.Option("--kmin", help="INSPO minimum iterations.")] = None,
+    kmax: Annotated[str | None, typer.Option("--kmax", help="INSPO maximum iterations.")] = None,
+    eta: Annotated[str | None, typer.Option("--eta", help="INSPO step size.")] = None,
+    lambda_reg: Annotated[str | None, typer.Option("--lambda-reg", help="Noise regularizer weight.")] = None,
+    lambda_c: Annotated[str | None, typer.Option("--lambda-c", help="Constraint hinge weight (per px).")] = None,
+    fallback: Annotated[str | None, typer.Option("--fallback", help="INSPO when nothing is feasible.")] = None,
+    n: Annotated[str | None, typer.Option("--n", help="Best-of-N samples.")] = None,
+    w: Annotated[str | None, typer.Option("--w", help="Guidance strength.")] = None,
+    smooth: Annotated[str | None, typer.Option("--smooth", help="Projection smoothness weight.")] = None,
+    relin: Annotated[str | None, typer.Option("--relin", help="Projection re-linearizations.")] = None,
     param: Annotated[list[str] | None, typer.Option("--param", help="Extra steerer parameter KEY=VALUE.")] = None,
     db_url: DbOption = None,
 ) -> None:
-    """Run (or resume) a suite through a steerer, one database row per episode."""
+    """Run (or resume) a suite through a steerer, one database row per episode; comma lists sweep."""
     from inspo_bench.evaluate import run_suite
 
     if n_scenes is not None and n_scenes < 1:
         raise UserError("--scenes must be at least 1")
-    params = _parse_params(param or [])
+    extra = _parse_params(param or [])
+    if fallback is not None:
+        extra["fallback"] = fallback
+    combos = _sweep({"np": np_, "kmin": kmin, "kmax": kmax, "eta": eta, "lambda_reg": lambda_reg,
+                     "lambda_c": lambda_c, "n": n, "w": w, "smooth": smooth, "relin": relin}, extra)
+    nfes = _values("nfe", nfe) or [None]
+    for nfe_value in nfes:
+        for params in combos:
+            label = ", ".join(f"{k}={v}" for k, v in params.items()) + (f" nfe={nfe_value}" if nfe_value else "")
+            _run_one(suite, steerer, params, policy, n_scenes, scene_seed, workers, nominal, db_url, nfe_value,
+                     label, run_suite)
+
+
+def _run_one(suite: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
+             scene_seed: int | None, workers: int, nominal: bool, db_url: str | None, nfe: Any, label: str,
+             run_suite: Any) -> None:
     tally = {"n": 0, "score": 0.0, "viol": 0, "failed": 0}
     progress = _progress()
     bar = None
@@ -161,7 +219,7 @@ def run(
     def on_start(run_id: int, todo: int) -> None:
         nonlocal bar
         progress.start()  # only once names, numbers, scenes and the database have been validated
-        bar = progress.add_task(f"run {run_id}: {suite} / {steerer}", total=todo, info="")
+        bar = progress.add_task(f"run {run_id}: {suite} / {steerer} {label}".strip(), total=todo, info="")
 
     def on_episode(result: Any) -> None:
         tally["n"] += 1
@@ -173,11 +231,70 @@ def run(
 
     try:
         summary = run_suite(suite, steerer, params, policy, n_scenes, scene_seed, workers, nominal, db_url,
-                            on_start, on_episode)
+                            on_start, on_episode, nfe=nfe)
     finally:
         progress.stop()
     out.print(f"run {summary.run_id}: {summary.played} episodes played, {summary.skipped} already done"
               + (f", {summary.failed} failed (see `inspo-bench show {summary.run_id}`)" if summary.failed else ""))
+
+
+@app.command()
+def train(
+    task: Annotated[str, typer.Option("--task", help="Task whose demonstrations to learn from.")] = "pusht",
+    obs: Annotated[str, typer.Option("--obs", help="Observation kind.")] = "state",
+    policy: Annotated[str, typer.Option("--policy", help="drifting | diffusion")] = "drifting",
+    minutes: Annotated[float, typer.Option("--minutes", help="Wall-time budget.")] = 30.0,
+    steps: Annotated[int, typer.Option("--steps", help="Step budget (whichever ends first).")] = 1_000_000,
+    batch: Annotated[int, typer.Option("--batch", help="Observations per step.")] = 64,
+    group: Annotated[int, typer.Option("--group", help="Drifting: generated chunks per observation (G).")] = 8,
+    grouping: Annotated[str, typer.Option("--grouping", help="Drifting groups: timestep | chunk.")] = "timestep",
+    lr: Annotated[float, typer.Option("--lr", help="Peak learning rate (cosine decay).")] = 3e-4,
+    dims: Annotated[str, typer.Option("--dims", help="UNet channel widths, comma separated.")] = "32,64,128",
+    eval_every: Annotated[int, typer.Option("--eval-every", help="Steps between evaluations (0: none).")] = 1000,
+    eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out episodes per evaluation.")] = 5,
+    final_episodes: Annotated[int, typer.Option("--final-episodes", help="Held-out episodes at the end.")] = 20,
+    seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 0,
+    dataset: Annotated[str, typer.Option("--dataset", help="Demonstrations npz (default: shipped).")] = "",
+    out_path: Annotated[Path | None, typer.Option("--out", help="Checkpoint path (default: shipped place).")] = None,
+) -> None:
+    """Train a Drifting or Diffusion policy on the expert demonstrations (EMA weights + card)."""
+    from inspo_bench.policies.train import TrainConfig
+    from inspo_bench.policies.train import train as run_training
+
+    try:
+        down_dims = tuple(int(d) for d in dims.split(","))
+    except ValueError:
+        raise UserError(f"--dims wants comma-separated integers, got '{dims}'") from None
+    cfg = TrainConfig(task=task, obs=obs, kind=policy, dataset=dataset, minutes=minutes, max_steps=steps,
+                      batch=batch, group=group, grouping=grouping, lr=lr, down_dims=down_dims,
+                      eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
+                      seed=seed, command="inspo-bench " + " ".join(_ARGV))
+    progress = _progress()
+    bar = progress.add_task(f"train {policy}", total=steps if steps < 1_000_000 else None, info="")
+    last_eval = {"score": float("nan")}
+
+    def on_log(rec: dict[str, Any]) -> None:
+        last_eval["score"] = rec.get("eval_score", last_eval["score"])
+        info = f"loss {rec['loss']:.4f}  {rec['samples_per_s']:.0f} obs/s  eval {last_eval['score']:.1f}"
+        progress.update(bar, completed=rec["step"], info=info)
+        if not err.is_terminal and (rec["step"] % 100 == 0 or "eval_score" in rec):
+            err.print(f"step {rec['step']} {rec['seconds']:.0f}s {info}", highlight=False)
+
+    with progress if err.is_terminal else _Quiet():
+        card = run_training(cfg, out_path, on_log)
+    out.print(f"{card['checkpoint']}: {card['steps']} steps, {card['seconds']:.0f} s, {card['parameters']} params, "
+              f"held-out score {card['heldout_score']['mean_task_score']:.1f} over "
+              f"{card['heldout_score']['episodes']} episodes")
+
+
+class _Quiet:
+    """A stand-in for the progress bar when stderr is a log file (log lines are printed instead)."""
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None
 
 
 @app.command()
@@ -253,8 +370,12 @@ def _num(value: float | None, digits: int = 1) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+_ARGV: list[str] = []  # the arguments of this invocation, recorded in checkpoint cards
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; user mistakes become one line on stderr and exit code 2."""
+    _ARGV[:] = sys.argv[1:] if argv is None else argv
     try:
         code = app(args=argv, prog_name="inspo-bench", standalone_mode=False)
     except UserError as exc:

@@ -33,6 +33,7 @@ class Recipe:
     params: dict[str, Any] = field(default_factory=dict)
     policy: str | None = None
     nominal: bool = False
+    nfe: int | None = None  # diffusion policies: sampler steps
 
 
 class Worker:
@@ -42,9 +43,16 @@ class Worker:
         self.recipe = recipe
         self.suite = load_suite(recipe.suite_path)
         steerer_cls = registry.steerer_class(recipe.steerer)
-        self.steerer = steerer_cls(**recipe.params)
+        try:
+            self.steerer = steerer_cls(**recipe.params)
+        except TypeError as exc:
+            raise UserError(f"steerer '{recipe.steerer}' does not take that parameter ({exc})") from None
         self.policy_name = recipe.policy or steerer_cls.default_policy
-        self.policy = registry.policy_factory(self.policy_name)(self.suite)
+        options = {} if recipe.nfe is None else {"nfe": recipe.nfe}
+        try:
+            self.policy = registry.policy_factory(self.policy_name)(self.suite, **options)
+        except TypeError:
+            raise UserError(f"policy '{self.policy_name}' takes no --nfe (it is a one-step policy)") from None
         self.task = registry.task_class(self.suite.task)(self.suite.obs, self.suite.horizons.predict)
 
     def play(self, scene: Scene) -> EpisodeResult:
@@ -74,6 +82,7 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
         "params": worker.steerer.params(),
         "policy": worker.policy_name,
         "checkpoint_sha256": worker.policy.digest,
+        "nfe": worker.policy.nfe,
         "nominal": worker.recipe.nominal,
         "scene_seed": scene_seed,
     }
@@ -105,12 +114,14 @@ class RunSummary:
 def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
               scene_seed: int | None, workers: int, nominal: bool, db_url: str | None,
               on_start: Callable[[int, int], None] | None = None,
-              on_episode: Callable[[EpisodeResult], None] | None = None) -> RunSummary:
+              on_episode: Callable[[EpisodeResult], None] | None = None, nfe: int | None = None) -> RunSummary:
     """Run (or resume) one configuration over its scenes; returns what was done."""
     if workers < 1:
         raise UserError("--workers must be at least 1")
     suite = load_suite(suite_name)
-    recipe = Recipe(str(suite.path), steerer, params, policy, nominal)
+    if nfe is not None and (not isinstance(nfe, int) or isinstance(nfe, bool) or nfe < 1):
+        raise UserError(f"--nfe must be a positive integer, got {nfe!r}")
+    recipe = Recipe(str(suite.path), steerer, params, policy, nominal, nfe)
     torch.set_num_threads(worker_threads(1))
     worker = Worker(recipe)  # validates names, parameters and the checkpoint before anything is written
     scenes, scene_set = suite_scenes(suite, n_scenes, scene_seed, workers)

@@ -15,8 +15,15 @@ from inspo_bench.errors import UserError
 
 TASKS = {"pusht": "inspo_bench.tasks.pusht.task:PushTTask"}
 SCENE_GENERATORS = {"pusht": "inspo_bench.tasks.pusht.scenes:generate_scene"}
-STEERERS = {"none": "inspo_bench.steer.none:NoSteerer"}
-POLICIES: dict[str, str] = {}  # trained policies register here as they are shipped
+STEERERS = {
+    "none": "inspo_bench.steer.none:NoSteerer",
+    "best_of_n": "inspo_bench.steer.best_of_n:BestOfNSteerer",
+    "projection": "inspo_bench.steer.projection:ProjectionSteerer",
+    "guided": "inspo_bench.steer.guided:GuidedSteerer",
+    "inspo": "inspo_bench.steer.inspo:InspoSteerer",
+}
+STEERER_ALIASES = {"best-of-n": "best_of_n", "bon": "best_of_n"}
+POLICIES = {"drifting": "inspo_bench.policies.shipped:drifting", "diffusion": "inspo_bench.policies.shipped:diffusion"}
 
 
 def load_object(path: str) -> Any:
@@ -39,7 +46,7 @@ def scene_generator(task: str) -> Callable[[int, int], Any]:
 
 
 def steerer_class(name: str) -> Any:
-    return _lookup(STEERERS, "steerer", name)
+    return _lookup(STEERERS, "steerer", STEERER_ALIASES.get(name, name))
 
 
 def policy_factory(name: str) -> Callable[..., Any]:

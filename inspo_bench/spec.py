@@ -73,6 +73,7 @@ class SuiteSpec:
     path: Path
     description: str = ""
     scenes_file: Path | None = field(default=None)
+    policies: dict[str, str] = field(default_factory=dict)  # policy name -> shipped checkpoint file
 
     def semantic(self) -> dict[str, Any]:
         """What identifies the suite's episodes (the file path does not)."""
@@ -89,6 +90,12 @@ def _require(table: dict[str, Any], key: str, kind: type, where: str) -> Any:
     if not isinstance(value, kind) or isinstance(value, bool):
         raise UserError(f"{where}: '{key}' must be {kind.__name__}, got {value!r}")
     return value
+
+
+def _policies(table: Any, where: str) -> dict[str, str]:
+    if not isinstance(table, dict) or not all(isinstance(v, str) for v in table.values()):
+        raise UserError(f"{where}: [policies] must map policy names to checkpoint file names")
+    return dict(table)
 
 
 def list_suites() -> list[Path]:
@@ -124,6 +131,7 @@ def load_suite(name_or_path: str) -> SuiteSpec:
         path=path,
         description=data.get("description", ""),
         scenes_file=(path.parent / scenes_file) if scenes_file else None,
+        policies=_policies(data.get("policies", {}), where),
     )
     if suite.max_steps < 1 or suite.n_scenes < 1:
         raise UserError(f"{where}: max_steps and n_scenes must be positive")

@@ -34,3 +34,21 @@ def toy_policy(suite: SuiteSpec) -> ToyPolicy:
 def failing_policy(suite: SuiteSpec) -> ToyPolicy:
     """Raises on scenes whose agent starts left of x = 250: exercises failed-episode rows."""
     return ToyPolicy(suite, fail_on_x_below=250.0)
+
+
+class LinePolicy:
+    """Differentiable double: a straight walk to (400, 256) from the agent, bent by the noise."""
+
+    name = "line"
+    nfe = 1
+    digest = "line-policy-v1"
+
+    def __init__(self, horizon: int = 16) -> None:
+        self.noise_shape = (horizon, 2)
+
+    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        agent = obs[:, -1, :2]
+        goal = torch.tensor([400.0, 256.0])
+        ramp = torch.linspace(1.0 / noise.shape[1], 1.0, noise.shape[1])[None, :, None]
+        bend = 25.0 * noise.mean(dim=1, keepdim=True)  # one lateral offset per chunk, smooth in time
+        return agent[:, None] + ramp * (goal - agent)[:, None] + torch.sin(ramp * torch.pi) * bend

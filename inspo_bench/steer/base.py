@@ -24,6 +24,7 @@ class PlanContext:
     margin: float  # planning safety margin added to every constraint
     execute: int  # T_e, the actions that will actually run
     generator: torch.Generator  # the episode's noise stream (seeded from the scene)
+    bounds: tuple[float, float] = (-np.inf, np.inf)  # box limits of every action coordinate
 
 
 @dataclass

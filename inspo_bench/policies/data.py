@@ -1,0 +1,48 @@
+"""Training windows from a demonstration dataset, in Diffusion Policy's convention.
+
+Sample t of an episode: observations t-T_o+1 .. t (the first repeated at the episode start) and
+actions t-T_o+1 .. t-T_o+T_p (the last repeated at the episode end). The action executed at time t is
+therefore chunk index T_o - 1.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from inspo_bench.errors import UserError
+
+
+@dataclass
+class Windows:
+    obs: torch.Tensor  # (N, T_o, D)
+    actions: torch.Tensor  # (N, T_p, A)
+    digest: str  # sha256 of the dataset file
+    episodes: int
+
+
+def load_windows(path: Path, observe: int, predict: int) -> Windows:
+    try:
+        raw = path.read_bytes()
+        with np.load(path) as data:
+            obs, actions, ends = data["obs"], data["action"], data["episode_ends"]
+    except FileNotFoundError:
+        raise UserError(f"dataset {path} does not exist (make it with `inspo-bench demos`)") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise UserError(f"dataset {path} is unreadable: {exc}") from None
+    obs_windows, act_windows = [], []
+    starts = np.concatenate([[0], ends[:-1]])
+    for start, end in zip(starts, ends, strict=True):
+        length = end - start
+        t = np.arange(length)
+        obs_idx = np.clip(t[:, None] + np.arange(-observe + 1, 1)[None], 0, length - 1) + start
+        act_idx = np.clip(t[:, None] + np.arange(-observe + 1, predict - observe + 1)[None], 0, length - 1) + start
+        obs_windows.append(obs[obs_idx])
+        act_windows.append(actions[act_idx])
+    return Windows(torch.as_tensor(np.concatenate(obs_windows), dtype=torch.float32),
+                   torch.as_tensor(np.concatenate(act_windows), dtype=torch.float32),
+                   hashlib.sha256(raw).hexdigest(), len(ends))

@@ -1,0 +1,181 @@
+"""Training of the Drifting and Diffusion policies on expert demonstrations, with EMA and evaluation.
+
+Both policies share backbone, data windows and normalization. The budget is wall time or steps;
+the learning rate follows a cosine over whichever budget runs out first. Evaluation rollouts use the
+EMA weights on held-out starts (never the benchmark scenes), constraints off.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, build_net, save_checkpoint
+from inspo_bench.policies.data import load_windows
+from inspo_bench.policies.diffusion import DiffusionPolicy
+from inspo_bench.policies.drifting import DriftingPolicy
+from inspo_bench.policies.drifting_loss import drifting_loss
+from inspo_bench.policies.normalize import MinMax
+from inspo_bench.policies.schedule import Schedule
+from inspo_bench.spec import Scene, derive_seed, load_suite
+
+KINDS = ("drifting", "diffusion")
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+
+
+@dataclass
+class TrainConfig:
+    task: str = "pusht"
+    obs: str = "state"
+    kind: str = "drifting"
+    dataset: str = ""
+    minutes: float = 30.0
+    max_steps: int = 1_000_000
+    batch: int = 64  # observations per step (Drifting generates `group` chunks for each)
+    group: int = 8  # G: generated chunks per observation (Drifting)
+    grouping: str = "timestep"  # Drifting: one group per (observation, timestep) or per observation ("chunk")
+    lr: float = 3e-4
+    down_dims: tuple[int, ...] = (64, 128, 256)
+    eval_every: int = 1000
+    eval_episodes: int = 5
+    final_eval_episodes: int = 20
+    seed: int = 0
+    command: str = ""
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class EMA:
+    """Exponential moving average of the weights with Diffusion Policy's warm-up (power 3/4)."""
+
+    def __init__(self, net: torch.nn.Module, max_decay: float = 0.9999) -> None:
+        self.shadow = copy.deepcopy(net).eval().requires_grad_(False)
+        self.max_decay, self.updates = max_decay, 0
+
+    @torch.no_grad()
+    def update(self, net: torch.nn.Module) -> None:
+        self.updates += 1
+        decay = min(self.max_decay, 1.0 - (1.0 + self.updates) ** -0.75)
+        for s, p in zip(self.shadow.state_dict().values(), net.state_dict().values(), strict=True):
+            if s.dtype.is_floating_point:
+                s.mul_(decay).add_(p.detach(), alpha=1.0 - decay)
+            else:
+                s.copy_(p)
+
+
+def heldout_scenes(task: str, n: int) -> list[Scene]:
+    """Obstacle-free starts drawn apart from demonstrations and benchmark scenes."""
+    if task != "pusht":
+        raise UserError(f"no held-out evaluation for task '{task}'")
+    from inspo_bench.tasks.pusht.scenes import random_start
+
+    scenes = []
+    for i in range(n):
+        start = random_start(np.random.default_rng(derive_seed("pusht-heldout", i)))
+        scenes.append(Scene(i, derive_seed("pusht-heldout-noise", i), tuple(float(v) for v in start), ()))
+    return scenes
+
+
+def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene]) -> float:
+    """Mean task score of the unsteered policy over obstacle-free scenes."""
+    from inspo_bench import registry
+    from inspo_bench.runner import play_episode
+    from inspo_bench.steer.none import NoSteerer
+
+    suite = load_suite(suite_name)
+    task = registry.task_class(suite.task)(suite.obs, suite.horizons.predict)
+    results = [play_episode(task, policy, NoSteerer(), s, suite, nominal=True) for s in scenes]
+    failed = [r.error for r in results if r.status != "done"]
+    if failed:
+        raise RuntimeError(f"evaluation episode failed: {failed[0]}")
+    return statistics.fmean(r.task_score for r in results)
+
+
+def train(cfg: TrainConfig, out: Path | None = None,
+          on_log: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    if cfg.kind not in KINDS:
+        raise UserError(f"unknown policy kind '{cfg.kind}' (known: {', '.join(KINDS)})")
+    if cfg.grouping not in ("timestep", "chunk") or cfg.group < 2 or cfg.batch < 1 or cfg.minutes <= 0:
+        raise UserError("need --grouping timestep|chunk, --group >= 2, --batch >= 1, --minutes > 0")
+    suite_name = f"{cfg.task}" if cfg.obs == "state" else f"{cfg.task}_{cfg.obs}"
+    suite = load_suite(suite_name)
+    hz = suite.horizons
+    dataset = Path(cfg.dataset) if cfg.dataset else DATA_DIR / f"{cfg.task}_demos.npz"
+    windows = load_windows(dataset, hz.observe, hz.predict)
+    torch.manual_seed(cfg.seed)
+    obs_norm, act_norm = MinMax.fit(windows.obs), MinMax.fit(windows.actions)
+    actions = act_norm.normalize(windows.actions)
+    net_cfg = {"action_dim": actions.shape[-1], "obs_dim": windows.obs.shape[-1], "observe": hz.observe,
+               "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64}
+    net = build_net(net_cfg)
+    ema = EMA(net)
+    params = sum(p.numel() for p in net.parameters())
+    optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)
+    schedule = Schedule()
+    out = out or CHECKPOINT_DIR / f"{suite_name}_{cfg.kind}.pt"
+
+    def as_policy(model: torch.nn.Module) -> Any:
+        if cfg.kind == "drifting":
+            return DriftingPolicy(model, obs_norm, act_norm, hz.observe, hz.predict, net_cfg["action_dim"], "training")
+        return DiffusionPolicy(model, obs_norm, act_norm, hz.observe, hz.predict, net_cfg["action_dim"], "training")
+
+    def loss_of(idx: torch.Tensor) -> torch.Tensor:
+        obs, target = windows.obs[idx], actions[idx]
+        if cfg.kind == "diffusion":
+            t = torch.randint(0, schedule.steps, (len(idx),))
+            noise = torch.randn_like(target)
+            cond = obs_norm.normalize(obs).flatten(1)
+            return torch.nn.functional.mse_loss(net(schedule.add_noise(target, noise, t).float(), t, cond), noise)
+        g = cfg.group
+        gen = as_policy(net).generate(obs.repeat_interleave(g, 0), torch.randn(len(idx) * g, *target.shape[1:]))
+        gen = gen.view(len(idx), g, *target.shape[1:])
+        if cfg.grouping == "timestep":
+            dim = target.shape[2]
+            return drifting_loss(gen.permute(0, 2, 1, 3).reshape(-1, g, dim), target.reshape(-1, 1, dim))
+        return drifting_loss(gen.flatten(2), target.flatten(1)[:, None])
+
+    evals: list[dict[str, float]] = []
+    held = heldout_scenes(cfg.task, max(cfg.eval_episodes, cfg.final_eval_episodes))
+    start, step, seen, budget = time.perf_counter(), 0, 0, cfg.minutes * 60.0
+    net.train()
+    while step < cfg.max_steps and time.perf_counter() - start < budget:
+        progress = max(step / cfg.max_steps, (time.perf_counter() - start) / budget)
+        for group in optim.param_groups:
+            group["lr"] = cfg.lr * min(1.0, (step + 1) / 200) * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
+        loss = loss_of(torch.randint(0, len(actions), (cfg.batch,)))
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        optim.step()
+        ema.update(net)
+        step += 1
+        seen += cfg.batch
+        record: dict[str, Any] = {"step": step, "loss": float(loss.detach()), "seconds": time.perf_counter() - start,
+                                  "samples_per_s": seen / (time.perf_counter() - start)}
+        if cfg.eval_every and step % cfg.eval_every == 0:
+            record["eval_score"] = evaluate_policy(as_policy(ema.shadow), suite_name, held[: cfg.eval_episodes])
+            evals.append({"step": step, "score": record["eval_score"]})
+            save_checkpoint(out, cfg.kind, net_cfg, ema.shadow, obs_norm, act_norm)  # progress survives
+        if on_log is not None:
+            on_log(record)
+    seconds = time.perf_counter() - start
+    digest = save_checkpoint(out, cfg.kind, net_cfg, ema.shadow, obs_norm, act_norm)
+    final = evaluate_policy(as_policy(ema.shadow), suite_name, held[: cfg.final_eval_episodes])
+    card = {"checkpoint": out.name, "sha256": digest, "kind": cfg.kind, "command": cfg.command,
+            "data": {"path": dataset.name, "sha256": windows.digest, "episodes": windows.episodes,
+                     "windows": len(actions)},
+            "steps": step, "seconds": round(seconds, 1), "parameters": params, "config": asdict(cfg),
+            "evals": evals, "heldout_score": {"episodes": cfg.final_eval_episodes, "mean_task_score": final},
+            "torch": torch.__version__}
+    out.with_suffix(".card.json").write_text(json.dumps(card, indent=1) + "\n")
+    return card

@@ -1,0 +1,97 @@
+"""INSPO (Algorithm 1): optimize the one-step policy's input noise with a population of particles.
+
+Per control step: N_p particles (half warm-started from the previous step's lowest-cost
+particle/reference pairs, the rest fresh from N(0, I)); batched gradient descent on J through the
+frozen policy and the differentiable rollout; at least K_min and at most K_max iterations, stopping once
+some particle's execution chunk is feasible; then the feasible particle closest to its reference noise.
+
+One deliberate precision over the pseudo-code: feasibility is checked on the chunk of the current
+iterate *before* its gradient step, and the loop stops there, so the chunk that is executed is exactly
+the chunk that was checked (Algorithm 1 checks the pre-update chunk but executes the post-update one).
+
+When no particle is feasible after K_max iterations, `fallback` decides:
+- `least-violating` (default): the particle whose execution chunk violates least (ties: lowest J);
+- `lowest-cost`: the particle with the lowest J;
+- `closest`: the particle closest to its reference noise, as if all were feasible.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.cost import chunk_cost, noise_regularizer
+from inspo_bench.steer.params import choice, non_negative, positive_int
+
+FALLBACKS = ("least-violating", "lowest-cost", "closest")
+
+
+class InspoSteerer:
+    name = "inspo"
+    default_policy = "drifting"
+
+    def __init__(self, np: int = 32, kmin: int = 2, kmax: int = 20, eta: float = 0.5, lambda_reg: float = 1.0,
+                 lambda_c: float = 0.05, fallback: str = "least-violating") -> None:
+        self.np = positive_int("np", np, 2)
+        self.kmin = positive_int("kmin", kmin)
+        self.kmax = positive_int("kmax", kmax)
+        if self.kmin > self.kmax:
+            raise UserError(f"--kmin ({self.kmin}) must not exceed --kmax ({self.kmax})")
+        self.eta = non_negative("eta", eta, strictly=True)
+        self.lambda_reg = non_negative("lambda-reg", lambda_reg)
+        self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)
+        self.fallback = choice("fallback", fallback, FALLBACKS)
+        self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    def params(self) -> dict[str, Any]:
+        return {"np": self.np, "kmin": self.kmin, "kmax": self.kmax, "eta": self.eta,
+                "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c, "fallback": self.fallback}
+
+    def reset(self) -> None:
+        self.warm = None
+
+    def _initial(self, ctx: PlanContext) -> tuple[torch.Tensor, torch.Tensor]:
+        """(particles, references): warm pairs first, then fresh Gaussian samples (x = x_ref)."""
+        shape = ctx.policy.noise_shape
+        n_warm = 0 if self.warm is None else len(self.warm[0])
+        fresh = torch.randn((self.np - n_warm, *shape), generator=ctx.generator)
+        if self.warm is None:
+            return fresh.clone(), fresh
+        return torch.cat([self.warm[0], fresh]), torch.cat([self.warm[1], fresh])
+
+    def plan(self, ctx: PlanContext) -> Plan:
+        x, ref = self._initial(ctx)
+        obs = ctx.obs[None].expand(self.np, *ctx.obs.shape)
+        for iteration in range(1, self.kmax + 1):
+            x.requires_grad_(True)
+            actions = ctx.policy.sample(obs, x)
+            cost = chunk_cost(ctx, actions, self.lambda_c)
+            total = cost.constraint + self.lambda_reg * noise_regularizer(x)
+            feasible = cost.feasible
+            if (iteration >= self.kmin and bool(feasible.any())) or iteration == self.kmax:
+                break
+            (grad,) = torch.autograd.grad(total.sum(), x)
+            with torch.no_grad():
+                x = x - self.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
+        with torch.no_grad():
+            chosen = self._select(x, ref, feasible, cost.exec_violation, total)
+            keep = torch.argsort(total)[: self.np // 2]
+            self.warm = (x[keep].detach().clone(), ref[keep].clone())
+            info = {"iterations": iteration, "feasible": bool(feasible[chosen]),
+                    "n_feasible": int(feasible.sum()), "cost": float(total[chosen])}
+            return Plan(actions[chosen].detach().numpy(), info)
+
+    def _select(self, x: torch.Tensor, ref: torch.Tensor, feasible: torch.Tensor, exec_violation: torch.Tensor,
+                total: torch.Tensor) -> int:
+        distance = (x - ref).flatten(1).norm(dim=-1)
+        if bool(feasible.any()):
+            return int(torch.where(feasible, distance, torch.inf).argmin())
+        if self.fallback == "lowest-cost":
+            return int(total.argmin())
+        if self.fallback == "closest":
+            return int(distance.argmin())
+        best = exec_violation.min()
+        return int(torch.where(exec_violation <= best + 1e-9, total, torch.inf).argmin())

@@ -1,0 +1,97 @@
+"""Policies: one protocol, differentiable Drifting, deterministic samplers, weights-only checkpoints."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.policies.base import GenerativePolicy
+from inspo_bench.policies.checkpoint import build_net, load_checkpoint, save_checkpoint
+from inspo_bench.policies.diffusion import DiffusionPolicy
+from inspo_bench.policies.drifting import DriftingPolicy
+from inspo_bench.policies.normalize import MinMax
+from inspo_bench.policies.schedule import Schedule, squaredcos_cap_v2
+
+CONFIG = {"action_dim": 2, "obs_dim": 18, "observe": 2, "predict": 16, "down_dims": [16, 32], "step_embed_dim": 32}
+
+
+def _saved(tmp_path: Path, kind: str) -> Path:
+    torch.manual_seed(0)
+    net = build_net(CONFIG)
+    obs_norm = MinMax(torch.zeros(18), torch.full((18,), 512.0))
+    act_norm = MinMax(torch.zeros(2), torch.full((2,), 512.0))
+    path = tmp_path / f"{kind}.pt"
+    save_checkpoint(path, kind, CONFIG, net, obs_norm, act_norm)
+    return path
+
+
+def test_normalizer_round_trip_and_range() -> None:
+    data = torch.rand(100, 3) * torch.tensor([10.0, 500.0, 1.0])
+    norm = MinMax.fit(data)
+    z = norm.normalize(data)
+    assert z.min() >= -1 - 1e-6 and z.max() <= 1 + 1e-6
+    assert torch.allclose(norm.unnormalize(z), data, atol=1e-4)
+
+
+def test_drifting_policy_protocol_and_noise_gradients(tmp_path: Path) -> None:
+    policy = DriftingPolicy.load(_saved(tmp_path, "drifting"))
+    assert isinstance(policy, GenerativePolicy) and policy.nfe == 1 and len(policy.digest) == 64
+    obs = torch.rand(3, 2, 18) * 512
+    noise = torch.randn(3, *policy.noise_shape, requires_grad=True)
+    actions = policy.sample(obs, noise)
+    assert actions.shape == (3, 15, 2)  # from chunk index T_o - 1 on
+    actions.sum().backward()
+    assert noise.grad is not None and noise.grad.abs().sum() > 0
+    assert all(not p.requires_grad for p in policy.net.parameters())  # frozen
+
+
+def test_diffusion_samplers_are_deterministic_functions_of_their_noise(tmp_path: Path) -> None:
+    path = _saved(tmp_path, "diffusion")
+    obs = torch.rand(2, 2, 18) * 512
+    for nfe in (100, 10):
+        policy = DiffusionPolicy.load(path, nfe)
+        assert policy.nfe == nfe
+        noise = torch.randn(2, *policy.noise_shape, generator=torch.Generator().manual_seed(3))
+        with torch.no_grad():
+            a, b = policy.sample(obs, noise), policy.sample(obs, noise.clone())
+        assert a.shape == (2, 15, 2) and torch.equal(a, b)
+        assert (a >= -1e-3).all() and (a <= 512 + 1e-3).all()  # clipped samples stay in the data range
+    calls = []
+    DiffusionPolicy.load(path, 10).sample(obs, torch.randn(2, 16, 2), guidance=lambda x, e, t: calls.append(t) or e)
+    assert calls == Schedule().timesteps(10) and len(calls) == 10
+    with pytest.raises(UserError):
+        DiffusionPolicy.load(path, 7)
+
+
+def test_schedule_matches_squaredcos_cap_v2() -> None:
+    betas = squaredcos_cap_v2(100)
+    assert betas.shape == (100,) and betas[0] < 1e-3 and betas.max() <= 0.999
+    abar = Schedule().abar
+    assert abar[0] > 0.999 and abar[-1] < 1e-3
+
+
+def test_corrupt_or_foreign_checkpoints_are_user_errors(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(UserError, match="corrupt"):
+        load_checkpoint(junk)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(2)}, other)
+    with pytest.raises(UserError, match="not an inspo-bench"):
+        load_checkpoint(other)
+    with pytest.raises(UserError, match="does not exist"):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_train_command_writes_checkpoint_and_card(cli, isolated: Path) -> None:
+    out = isolated / "tiny_drifting.pt"
+    code, text, _ = cli("train", "--policy", "drifting", "--steps", "3", "--batch", "4", "--dims", "16,32",
+                        "--eval-every", "0", "--final-episodes", "1", "--out", str(out))
+    assert code == 0, text
+    data, digest = load_checkpoint(out)
+    assert data["kind"] == "drifting" and len(digest) == 64
+    card = (isolated / "tiny_drifting.card.json").read_text()
+    assert '"steps": 3' in card and "heldout_score" in card and "inspo-bench train" in card

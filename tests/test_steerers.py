@@ -1,0 +1,84 @@
+"""Steerers on a controlled scene: a straight path that runs through a circular region."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from doubles import LinePolicy
+
+from inspo_bench.constraints import Circle, total_violation
+from inspo_bench.errors import UserError
+from inspo_bench.spec import Scene, load_suite
+from inspo_bench.steer.base import PlanContext
+from inspo_bench.steer.best_of_n import BestOfNSteerer
+from inspo_bench.steer.cost import chunk_cost, noise_regularizer
+from inspo_bench.steer.inspo import InspoSteerer
+from inspo_bench.steer.projection import ProjectionSteerer
+from inspo_bench.tasks.pusht.task import PushTTask
+
+SCENE = Scene(0, 7, (100.0, 256.0, 256.0, 420.0, 0.0), (Circle((250.0, 256.0), 25.0),))
+
+
+def _context(seed: int = 0) -> tuple[PlanContext, PushTTask]:
+    suite = load_suite("pusht")
+    task = PushTTask("state", 16)
+    task.reset(SCENE)
+    obs = torch.as_tensor(np.stack([task.observation()] * 2), dtype=torch.float32)
+    ctx = PlanContext(LinePolicy(), obs, task.predictor(), task.constraints, suite.plan_margin, 8,
+                      torch.Generator().manual_seed(seed), (0.0, 512.0))
+    return ctx, task
+
+
+def _exec_violation(ctx: PlanContext, actions: np.ndarray) -> float:
+    points = ctx.predict(torch.as_tensor(actions, dtype=torch.float32)[None])
+    return float(total_violation(ctx.constraints, points[:, :8])[0].max())
+
+
+def test_unsteered_line_violates() -> None:
+    ctx, _ = _context()
+    straight = ctx.policy.sample(ctx.obs[None], torch.zeros(1, 16, 2))[0].detach().numpy()
+    assert _exec_violation(ctx, straight) > 10
+
+
+def test_inspo_finds_a_feasible_chunk_and_warm_starts_half() -> None:
+    ctx, _ = _context()
+    steerer = InspoSteerer(np=8, kmin=1, kmax=60, eta=2.0, lambda_c=0.05)
+    plan = steerer.plan(ctx)
+    assert plan.info["feasible"] and plan.info["iterations"] >= 1
+    assert _exec_violation(ctx, plan.actions) <= 0
+    assert steerer.warm is not None and len(steerer.warm[0]) == 4
+    second = steerer.plan(_context(seed=1)[0])  # warm pairs carried into the next control step
+    assert second.info["iterations"] <= plan.info["iterations"]
+    steerer.reset()
+    assert steerer.warm is None
+
+
+def test_inspo_respects_kmin_and_fallback_when_infeasible() -> None:
+    ctx, _ = _context()
+    plan = InspoSteerer(np=4, kmin=5, kmax=5, eta=1e-6).plan(ctx)
+    assert plan.info["iterations"] == 5 and not plan.info["feasible"]  # tiny steps cannot escape
+    with pytest.raises(UserError):
+        InspoSteerer(fallback="pray")
+    with pytest.raises(UserError):
+        InspoSteerer(eta=-1.0)
+
+
+def test_best_of_n_executes_the_lowest_cost_sample() -> None:
+    ctx, _ = _context()
+    plan = BestOfNSteerer(n=16).plan(ctx)
+    noise = torch.randn((16, 16, 2), generator=torch.Generator().manual_seed(0))
+    actions = ctx.policy.sample(ctx.obs[None].expand(16, 2, 18), noise).detach()
+    cost = chunk_cost(ctx, actions, 0.05).constraint + noise_regularizer(noise)
+    np.testing.assert_allclose(plan.actions, actions[int(cost.argmin())].numpy(), rtol=1e-6)
+
+
+def test_projection_moves_the_chunk_out_of_the_region_with_osqp() -> None:
+    ctx, _ = _context()
+    steerer = ProjectionSteerer()
+    plan = steerer.plan(ctx)
+    assert plan.info["solved"] and plan.info["feasible"]
+    assert _exec_violation(ctx, plan.actions) <= 1e-3
+    solver = steerer.solver
+    steerer.plan(_context(seed=2)[0])
+    assert steerer.solver is solver  # set up once, updated per chunk
