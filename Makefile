@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench nominal-pusht policies scenes demos clean
+.PHONY: install test test-all lint bench paper-pusht nominal-pusht policies scenes demos clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -28,12 +28,27 @@ test-all: install
 lint: install
 	$(VENV)/bin/ruff check inspo_bench tests
 
-# The main job: the 50 Push-T state scenes through the shipped Drifting policy (constraints on, and
-# off for the nominal reference), then the table.
+# The main job: the 50 Push-T state scenes through the shipped Drifting policy unsteered (constraints
+# on, and off for the nominal reference), best-of-N and INSPO, then the table.
 bench: install
-	$(BENCH) run --suite pusht --steerer none --policy drifting --workers 2
 	$(BENCH) run --suite pusht --steerer none --policy drifting --workers 2 --nominal
+	$(BENCH) run --suite pusht --steerer none --policy drifting --workers 2
+	$(BENCH) run --suite pusht --steerer best_of_n --workers 2
+	$(BENCH) run --suite pusht --steerer inspo --np 32 --workers 2
 	$(BENCH) table --suite pusht --out results/pusht_table.md
+
+# The state column of Table I: every method and setting on the 50 Push-T scenes (about an hour here).
+GUIDED_W ?= 1e-3,1e-2,1e-1
+paper-pusht: install
+	for p in drifting diffusion; do \
+	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 --nominal && \
+	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 || exit 1; done
+	$(BENCH) run --suite pusht --steerer best_of_n --workers 2
+	$(BENCH) run --suite pusht --steerer projection --workers 2
+	$(BENCH) run --suite pusht --steerer inspo --np 8,16,32 --workers 2
+	$(BENCH) run --suite pusht --steerer guided --nfe 10,100 --w $(GUIDED_W) --workers 2
+	$(BENCH) table --suite pusht --out results/pusht_table.md
+	$(BENCH) table --suite pusht --format latex --out results/pusht_table.tex
 
 # Both unsteered policies, nominal and constrained (Diffusion Policy at 100 NFE takes ~10 min here).
 nominal-pusht: install

@@ -315,7 +315,7 @@ def table(
         raise UserError(f"no finished episodes{f' for suite {suite}' if suite else ''} in "
                         f"{db.safe_url(db.resolve_url(db_url))}")
     for name, group in frame.groupby("suite", sort=False):
-        header, body = tables.display_rows(group, "Score" if name.startswith("pusht") else "SR")
+        header, body = tables.display_rows(group, "Score" if group["task"].iloc[0] == "pusht" else "SR")
         if fmt == "rich":
             rich_table = Table(title=f"{name} ({group['obs'].iloc[0]})")
             for col in header:

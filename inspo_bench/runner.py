@@ -86,7 +86,8 @@ def _play(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, s
             if result.task_success or result.steps >= suite.max_steps:
                 break
     result.violated = result.violation_steps > 0
-    result.extra = {"region_overlap_steps": would_violate, "plan_info": _summarize(plan_infos)}
+    result.extra = {"region_overlap_steps": would_violate, "plan_s": [round(t, 6) for t in result.plan_s],
+                    "plan_info": _summarize(plan_infos)}
 
 
 def _summarize(infos: list[dict[str, Any]]) -> dict[str, Any]:

@@ -55,6 +55,11 @@ def _pooled_time(group: pd.DataFrame) -> tuple[float, float]:
     return mean, math.sqrt(max(second - mean * mean, 0.0))
 
 
+def _median(per_episode: pd.Series) -> float:
+    times = [t for ts in per_episode for t in ts]
+    return float(pd.Series(times).median()) if times else math.nan
+
+
 def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.DataFrame]:
     with Session(engine) as session:
         query = select(Run)
@@ -64,7 +69,8 @@ def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.Dat
                              for r in session.scalars(query)])
         if runs.empty:
             return runs, pd.DataFrame()
-        eps = pd.DataFrame([{c.name: getattr(e, c.name) for c in Episode.__table__.columns if c.name != "extra"}
+        eps = pd.DataFrame([{**{c.name: getattr(e, c.name) for c in Episode.__table__.columns if c.name != "extra"},
+                             "plan_s": (e.extra or {}).get("plan_s", [])}
                             for e in session.scalars(select(Episode).where(Episode.run_id.in_(runs["id"].tolist())))])
     return runs, eps
 
@@ -89,7 +95,7 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
         mean_t, std_t = _pooled_time(group)
         n_succ, n_viol = int(group["success"].sum()), int(group["violated"].sum())
         rows.append({
-            "run_id": int(run["id"]), "suite": run["suite"], "obs": run["obs"],
+            "run_id": int(run["id"]), "suite": run["suite"], "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["params"]),
             "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
@@ -98,7 +104,8 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
             if run["steerer"] == "none" else math.nan,
             "success": n_succ, "success_ci": wilson(n_succ, n),
             "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
-            "time_mean": mean_t, "time_std": std_t, "viol": float(group["violation_steps"].mean()),
+            "time_mean": mean_t, "time_std": std_t, "time_median": _median(group["plan_s"]),
+            "viol": float(group["violation_steps"].mean()),
         })
     order = {"none": 0, "guided": 1, "best_of_n": 2, "projection": 3, "inspo": 4}
     frame = pd.DataFrame(rows)
@@ -107,15 +114,15 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
 
 
 def display_rows(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list[list[str]]]:
-    header = ["Method", "NFE", "Param.", score_label, "CR%", "Time [s]", "Viol.", "n", "Success (95% CI)",
-              "CR 95% CI"]
+    header = ["Method", "NFE", "Param.", score_label, "CR%", "Time [s]", "Viol.", "Median [s]", "n",
+              "Success (95% CI)", "CR 95% CI"]
     body = []
     for _, r in frame.iterrows():
         score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
         lo, hi = r["success_ci"]
         clo, chi = r["cr_ci"]
         body.append([r["method"], str(r["nfe"]), r["param"], score, f"{r['cr']:.0f}",
-                     f"{r['time_mean']:.3f} ± {r['time_std']:.3f}", f"{r['viol']:.2f}",
+                     f"{r['time_mean']:.3f} ± {r['time_std']:.3f}", f"{r['viol']:.2f}", f"{r['time_median']:.3f}",
                      f"{r['n']}" + (f" (+{r['failed']} failed)" if r["failed"] else ""),
                      f"{r['success']}/{r['n']} [{100 * lo:.0f}, {100 * hi:.0f}]",
                      f"[{100 * clo:.0f}, {100 * chi:.0f}]"])

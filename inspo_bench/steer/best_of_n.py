@@ -15,7 +15,7 @@ class BestOfNSteerer:
     name = "best_of_n"
     default_policy = "drifting"
 
-    def __init__(self, n: int = 32, lambda_reg: float = 1.0, lambda_c: float = 0.05) -> None:
+    def __init__(self, n: int = 32, lambda_reg: float = 10.0, lambda_c: float = 0.05) -> None:
         self.n = positive_int("n", n)
         self.lambda_reg = non_negative("lambda-reg", lambda_reg)
         self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)

@@ -33,7 +33,7 @@ class InspoSteerer:
     name = "inspo"
     default_policy = "drifting"
 
-    def __init__(self, np: int = 32, kmin: int = 2, kmax: int = 20, eta: float = 0.5, lambda_reg: float = 1.0,
+    def __init__(self, np: int = 32, kmin: int = 2, kmax: int = 20, eta: float = 1.0, lambda_reg: float = 10.0,
                  lambda_c: float = 0.05, fallback: str = "least-violating") -> None:
         self.np = positive_int("np", np, 2)
         self.kmin = positive_int("kmin", kmin)
