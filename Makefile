@@ -38,7 +38,7 @@ bench: install
 	$(BENCH) table --suite pusht --out results/pusht_table.md
 
 # The state column of Table I: every method and setting on the 50 Push-T scenes (about an hour here).
-GUIDED_W ?= 1e-3,1e-2,1e-1
+GUIDED_W ?= 3,30,300
 paper-pusht: install
 	for p in drifting diffusion; do \
 	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 --nominal && \

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -136,12 +137,6 @@ def demos(
               f"{summary['steps']} steps kept, {summary['seconds']:.0f} s -> {summary['path']}")
 
 
-SWEEP_FLAGS = {  # CLI flag -> steerer/policy parameter; each takes a comma list (one run per value)
-    "np": "np", "kmin": "kmin", "kmax": "kmax", "eta": "eta", "lambda_reg": "lambda_reg",
-    "lambda_c": "lambda_c", "n": "n", "w": "w", "smooth": "smooth", "relin": "relin",
-}
-
-
 def _values(flag: str, raw: str | None) -> list[Any]:
     """'8,16,32' -> [8, 16, 32]; numbers stay numbers, anything unparsable is a one-line error."""
     if raw is None:
@@ -158,12 +153,12 @@ def _values(flag: str, raw: str | None) -> list[Any]:
 
 
 def _sweep(options: dict[str, str | None], extra: dict[str, Any]) -> list[dict[str, Any]]:
-    """The cartesian product of every comma list: one parameter dict per run."""
+    """The cartesian product of every comma list (flag names are parameter names): one dict per run."""
     combos: list[dict[str, Any]] = [dict(extra)]
     for flag, raw in options.items():
         values = _values(flag, raw)
         if values:
-            combos = [{**c, SWEEP_FLAGS.get(flag, flag): v} for c in combos for v in values]
+            combos = [{**c, flag: v} for c in combos for v in values]
     return combos
 
 
@@ -280,21 +275,11 @@ def train(
         if not err.is_terminal and (rec["step"] % 100 == 0 or "eval_score" in rec):
             err.print(f"step {rec['step']} {rec['seconds']:.0f}s {info}", highlight=False)
 
-    with progress if err.is_terminal else _Quiet():
+    with progress if err.is_terminal else contextlib.nullcontext():
         card = run_training(cfg, out_path, on_log)
     out.print(f"{card['checkpoint']}: {card['steps']} steps, {card['seconds']:.0f} s, {card['parameters']} params, "
               f"held-out score {card['heldout_score']['mean_task_score']:.1f} over "
               f"{card['heldout_score']['episodes']} episodes")
-
-
-class _Quiet:
-    """A stand-in for the progress bar when stderr is a log file (log lines are printed instead)."""
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None
 
 
 @app.command()

@@ -80,6 +80,6 @@ def suite_scenes(suite: SuiteSpec, n: int | None, scene_seed: int | None,
                  workers: int = 1) -> tuple[list[Scene], str]:
     """Scenes for a run: frozen unless a scene seed is given; returns (scenes, scene-set id)."""
     if scene_seed is None:
-        return frozen_scenes(suite, n)
+        return frozen_scenes(suite, n or suite.n_scenes)
     scenes = generated_scenes(suite.task, scene_seed, n or suite.n_scenes, workers)
     return scenes, f"seed:{scene_seed}:g{GENERATOR_VERSION}"

@@ -23,3 +23,13 @@ def test_smoke_table_lists_every_method(cli) -> None:
     for label in ("Drifting Policy", "Diffusion Policy", "Best-of-N", "Action Projection", "Guided Diffusion",
                   "INSPO"):
         assert label in md
+
+
+def test_comma_lists_make_one_run_per_value(cli, isolated) -> None:
+    from sqlalchemy import create_engine, text
+
+    code, out, _ = cli("run", "--suite", "smoke", "--steerer", "inspo", "--np", "4,8", "--scenes", "1")
+    assert code == 0 and out.count("1 episodes played") == 2
+    with create_engine(f"sqlite:///{isolated / 'test.db'}").connect() as conn:
+        params = [row[0] for row in conn.execute(text("select params from runs order by id"))]
+    assert ['"np": 4' in p for p in params] == [True, False] and '"np": 8' in params[1]

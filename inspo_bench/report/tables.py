@@ -97,6 +97,7 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
         rows.append({
             "run_id": int(run["id"]), "suite": run["suite"], "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
+            "_param_key": _param_key(run["params"]),
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["params"]),
             "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
             "score": float(group["score"].mean()),
@@ -110,7 +111,14 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
     order = {"none": 0, "guided": 1, "best_of_n": 2, "projection": 3, "inspo": 4}
     frame = pd.DataFrame(rows)
     frame["_order"] = frame["steerer"].map(order).fillna(9)
-    return frame.sort_values(["suite", "_order", "policy", "nfe", "param"]).drop(columns="_order")
+    return frame.sort_values(["suite", "_order", "policy", "nfe", "_param_key", "param"]).drop(
+        columns=["_order", "_param_key"])
+
+
+def _param_key(params: dict[str, Any]) -> float:
+    """Sort sweeps numerically (N_p 8 < 16 < 32), not as text."""
+    values = [v for k, v in sorted(params.items()) if k in PARAM_LABELS and isinstance(v, int | float)]
+    return float(values[0]) if values else 0.0
 
 
 def display_rows(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list[list[str]]]:

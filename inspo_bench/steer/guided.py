@@ -22,7 +22,7 @@ class GuidedSteerer:
     name = "guided"
     default_policy = "diffusion"
 
-    def __init__(self, w: float = 1e-2, lambda_c: float = 0.05) -> None:
+    def __init__(self, w: float = 30.0, lambda_c: float = 0.05) -> None:
         self.w = non_negative("w", w)
         self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)
 
@@ -42,7 +42,7 @@ class GuidedSteerer:
             a = float(abar[t])
             x0 = ((x - math.sqrt(1 - a) * eps) / math.sqrt(a)).clamp(-1.0, 1.0)
             cost = chunk_cost(ctx, policy.to_world(x0), self.lambda_c).constraint.sum()
-            if not cost.requires_grad or float(cost) == 0.0:
+            if not cost.requires_grad or float(cost.detach()) == 0.0:  # nothing to push away from
                 return eps.detach()
             (grad,) = torch.autograd.grad(cost, x)
             return (eps + self.w * math.sqrt(1 - a) * torch.nan_to_num(grad)).detach()
