@@ -18,7 +18,7 @@ from sqlalchemy.exc import SQLAlchemyError
 
 from inspo_bench import db, provenance, registry
 from inspo_bench.errors import UserError
-from inspo_bench.parallel import imap_unordered, worker_threads
+from inspo_bench.parallel import imap_unordered
 from inspo_bench.runner import EpisodeResult, play_episode
 from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, config_hash, load_suite
@@ -60,6 +60,9 @@ class Worker:
 
 
 _WORKER: Worker | None = None
+# Every episode runs with one torch thread, whatever --workers is: floating-point reductions depend on the
+# thread count, and Push-T's contact dynamics amplify 1e-7 differences into different episodes.
+EPISODE_THREADS = 1
 
 
 def _init_worker(recipe: Recipe, threads: int) -> None:
@@ -122,7 +125,7 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
     if nfe is not None and (not isinstance(nfe, int) or isinstance(nfe, bool) or nfe < 1):
         raise UserError(f"--nfe must be a positive integer, got {nfe!r}")
     recipe = Recipe(str(suite.path), steerer, params, policy, nominal, nfe)
-    torch.set_num_threads(worker_threads(1))
+    torch.set_num_threads(EPISODE_THREADS)
     worker = Worker(recipe)  # validates names, parameters and the checkpoint before anything is written
     scenes, scene_set = suite_scenes(suite, n_scenes, scene_seed, workers)
     config = run_config(worker, scene_set, scene_seed)
@@ -158,7 +161,7 @@ def _play_all(engine: Engine, url: str, run_id: int, worker: Worker, recipe: Rec
         results = (worker.play(scene) for scene in todo)
     else:
         results = imap_unordered(_play_in_worker, todo, workers, _init_worker,
-                                 (recipe, worker_threads(workers)))
+                                 (recipe, EPISODE_THREADS))
     try:
         for result in results:
             try:

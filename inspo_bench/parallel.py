@@ -2,16 +2,10 @@
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any
-
-
-def worker_threads(workers: int) -> int:
-    """torch threads per worker so that workers x threads fills the cores without oversubscribing."""
-    return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
 def imap_unordered(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,

@@ -42,6 +42,14 @@ def test_process_pool_gives_the_same_episodes_as_serial(cli, isolated: Path) -> 
     assert _rows(isolated / "serial.db", query) == _rows(isolated / "pool.db", query)
 
 
+def test_shipped_policy_gives_identical_episodes_serial_and_pooled(cli, isolated: Path) -> None:
+    for name, workers in (("serial", "1"), ("pool", "2")):
+        assert cli("run", "--suite", "smoke", "--policy", "drifting", "--workers", workers, "--db",
+                   f"sqlite:///{isolated / (name + '.db')}")[0] == 0
+    query = "select scene_index, task_score, violation_steps, steps from episodes order by scene_index"
+    assert _rows(isolated / "serial.db", query) == _rows(isolated / "pool.db", query)
+
+
 def test_interrupted_run_resumes_with_no_duplicate_and_no_missing_episode(cli, isolated: Path,
                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
     original = evaluate.db.write_episode
