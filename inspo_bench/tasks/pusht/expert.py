@@ -39,11 +39,6 @@ class Push:
     outcome: float  # keypoint error after the simulated push
 
 
-def _block_shape(pose: np.ndarray) -> sg.MultiPolygon:
-    return sg.MultiPolygon([sg.Polygon(geometry.to_world(geometry.KEYPOINTS_LOCAL[:4], pose)),
-                            sg.Polygon(geometry.to_world(geometry.KEYPOINTS_LOCAL[4:], pose))])
-
-
 def _resample(points: np.ndarray, spacing: float) -> np.ndarray:
     """Points along a polyline every `spacing` px (the last point included), excluding the first."""
     seg = np.diff(points, axis=0)
@@ -101,7 +96,7 @@ class PushTExpert:
     def _candidates(self, sim: PushTSim, error: float):
         pose, agent = sim.block_pose, sim.agent_pos
         outline = geometry.to_world(geometry.OUTLINE_LOCAL, pose)
-        shape = _block_shape(pose)
+        shape = geometry.block_shape(pose)
         speed = float(np.clip(error / 3.0, 1.5, 10.0))
         max_steps = int(np.clip(np.ceil(2.5 * error / speed), 2, 12))
         offset = self.rng.uniform(0.0, 1.0)

@@ -39,11 +39,12 @@ def keypoint_error(pose: np.ndarray, goal: np.ndarray = GOAL_POSE) -> float:
     return float(np.linalg.norm(keypoints(pose) - keypoints(goal), axis=1).mean())
 
 
-def _polygon(pose: np.ndarray) -> sg.MultiPolygon:
+def block_shape(pose: np.ndarray) -> sg.MultiPolygon:
+    """The T at `pose` as a shapely geometry (its two rectangles)."""
     return sg.MultiPolygon([sg.Polygon(to_world(_BAR, pose)), sg.Polygon(to_world(_STEM, pose))])
 
 
 def coverage(pose: np.ndarray, goal: np.ndarray = GOAL_POSE) -> float:
     """Area of goal-T intersected with block-T over the goal area, as gym-pusht computes it."""
-    goal_geom = _polygon(goal)
-    return float(goal_geom.intersection(_polygon(pose)).area / goal_geom.area)
+    goal_geom = block_shape(goal)
+    return float(goal_geom.intersection(block_shape(pose)).area / goal_geom.area)

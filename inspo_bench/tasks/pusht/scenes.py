@@ -53,10 +53,8 @@ def _random_region(rng: np.random.Generator, centre: np.ndarray) -> Region:
 
 def place_regions(rng: np.random.Generator, path: np.ndarray, start: np.ndarray) -> list[Region] | None:
     """Regions centred on the path between 15% and 85% of its length, away from goal and start."""
-    goal = sg.MultiPolygon([sg.Polygon(geometry.to_world(geometry.KEYPOINTS_LOCAL[:4], geometry.GOAL_POSE)),
-                            sg.Polygon(geometry.to_world(geometry.KEYPOINTS_LOCAL[4:], geometry.GOAL_POSE))])
-    block = sg.MultiPolygon([sg.Polygon(geometry.to_world(geometry.KEYPOINTS_LOCAL[:4], start[2:])),
-                             sg.Polygon(geometry.to_world(geometry.KEYPOINTS_LOCAL[4:], start[2:]))])
+    goal = geometry.block_shape(geometry.GOAL_POSE)
+    block = geometry.block_shape(start[2:])
     agent = sg.Point(start[:2]).buffer(geometry.AGENT_RADIUS)
     regions: list[Region] = []
     fractions: list[float] = []
