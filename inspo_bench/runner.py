@@ -81,7 +81,7 @@ def _play(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, s
             result.task_score = max(result.task_score, outcome.task_score)
             result.task_success = result.task_success or outcome.success
             result.violation_steps += int(outcome.violated)
-            would_violate += int(outcome.overlap_steps)
+            would_violate += int(outcome.overlap)
             history.append(task.observation())
             if result.task_success or result.steps >= suite.max_steps:
                 break

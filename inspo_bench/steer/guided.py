@@ -36,11 +36,11 @@ class GuidedSteerer:
         policy = ctx.policy
         if not hasattr(policy, "schedule"):
             raise UserError(f"--steerer guided needs a diffusion policy, got '{policy.name}'")
-        abar = policy.schedule.abar
+        schedule = policy.schedule
 
         def guidance(x: torch.Tensor, eps: torch.Tensor, t: int) -> torch.Tensor:
-            a = float(abar[t])
-            x0 = ((x - math.sqrt(1 - a) * eps) / math.sqrt(a)).clamp(-1.0, 1.0)
+            a = float(schedule.abar[t])
+            x0 = schedule.predict_x0(x, eps, t)  # Tweedie's clean-chunk estimate, clipped
             cost = chunk_cost(ctx, policy.to_world(x0), self.lambda_c).constraint.sum()
             if not cost.requires_grad or float(cost.detach()) == 0.0:  # nothing to push away from
                 return eps.detach()

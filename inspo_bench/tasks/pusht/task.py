@@ -23,7 +23,7 @@ class StepOutcome:
     task_score: float  # this step's score, 0-100
     success: bool
     violated: bool  # the true agent disc overlapped a region at some substep
-    overlap_steps: bool  # same test, made even when constraints are off (nominal runs)
+    overlap: bool  # same test, made even when constraints are off (nominal runs)
 
 
 def keep_out_for(scene: Scene) -> list[KeepOut]:
@@ -73,5 +73,5 @@ class PushTTask:
             task_score=100.0 * float(np.clip(cover / geometry.SUCCESS_COVERAGE, 0.0, 1.0)),
             success=cover > geometry.SUCCESS_COVERAGE,
             violated=overlap and self.constraints_on,
-            overlap_steps=overlap,
+            overlap=overlap,
         )
