@@ -318,6 +318,65 @@ def table(
             out_path.write_text(rendered + "\n")
 
 
+def _ints(flag: str, raw: str) -> tuple[int, ...]:
+    values = _values(flag, raw)
+    if not values or not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        raise UserError(f"--{flag} wants integers separated by commas, got '{raw}'")
+    return tuple(values)
+
+
+@app.command()
+def bench(
+    suite: Annotated[str, typer.Option("--suite", help="Suite whose first scenes are recorded.")] = "pusht",
+    n_scenes: Annotated[int, typer.Option("--scenes", help="Recorded episodes.")] = 4,
+    steps: Annotated[int, typer.Option("--steps", help="Recorded planning calls per episode.")] = 12,
+    reps: Annotated[int, typer.Option("--reps", help="Timed passes over all recorded calls.")] = 3,
+    warmup: Annotated[int, typer.Option("--warmup", help="Untimed calls before timing each method.")] = 3,
+    threads: Annotated[int, typer.Option("--threads", help="Torch threads while timing.")] = 2,
+    np_: Annotated[int, typer.Option("--np", help="INSPO particles for the method comparison.")] = 32,
+    np_sweep: Annotated[str, typer.Option("--np-sweep", help="INSPO particle counts for the scaling curve.")]
+    = "8,16,32,64,128,256",
+    workers: Annotated[str, typer.Option("--workers", help="Worker counts for the throughput curve.")] = "1,2",
+    throughput_scenes: Annotated[int, typer.Option("--throughput-scenes", help="Episodes per throughput point.")]
+    = 10,
+    out_dir: Annotated[Path, typer.Option("--out", help="Directory for the CSV, Markdown, JSON and PNG files.")]
+    = Path("results/bench"),
+) -> None:
+    """Time every steerer's planning call on recorded problems: latency, ratios, INSPO's limit, scaling."""
+    from inspo_bench.bench import BenchConfig, run_benchmark, stage_count
+    from inspo_bench.report import benchmark
+
+    config = BenchConfig(suite=suite, scenes=n_scenes, steps=steps, reps=reps, warmup=warmup, threads=threads,
+                         np=np_, np_sweep=_ints("np-sweep", np_sweep), workers=_ints("workers", workers),
+                         throughput_scenes=throughput_scenes)
+    config.validate()
+    stages = stage_count(config)
+    with _progress() as progress:
+        bar = progress.add_task("bench", total=stages, info="")
+        started = [0]
+
+        def on_stage(text: str) -> None:  # called as each stage starts; the previous one is then done
+            progress.update(bar, completed=started[0], description=text)
+            started[0] += 1
+
+        report = run_benchmark(config, on_stage)
+        progress.update(bar, completed=stages, description="bench done")
+    for title, (header, body) in (("Planning time per control step", benchmark.latency_rows(report)),
+                                  (f"INSPO against N_p ({suite})", benchmark.scaling_rows(report)),
+                                  ("Episode throughput", benchmark.throughput_rows(report))):
+        rich_table = Table(title=title)
+        for col in header:
+            rich_table.add_column(col)
+        for row in body:
+            rich_table.add_row(*row)
+        out.print(rich_table)
+    for line in benchmark.summary_lines(report):
+        out.print(line, highlight=False)
+    out.print(f"machine: {report.machine['cpu']}, {report.machine['host']}, {threads} torch threads")
+    for path in benchmark.write_files(report, out_dir):
+        out.print(f"wrote {path}")
+
+
 @app.command()
 def show(run_id: Annotated[int, typer.Argument(help="Run id (see `table`).")], db_url: DbOption = None) -> None:
     """Show one run's configuration, provenance and episodes."""

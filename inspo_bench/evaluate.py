@@ -65,13 +65,13 @@ _WORKER: Worker | None = None
 EPISODE_THREADS = 1
 
 
-def _init_worker(recipe: Recipe, threads: int) -> None:
+def init_worker(recipe: Recipe, threads: int) -> None:
     global _WORKER
     torch.set_num_threads(threads)
     _WORKER = Worker(recipe)
 
 
-def _play_in_worker(scene: Scene) -> EpisodeResult:
+def play_in_worker(scene: Scene) -> EpisodeResult:
     assert _WORKER is not None
     return _WORKER.play(scene)
 
@@ -160,7 +160,7 @@ def _play_all(engine: Engine, url: str, run_id: int, worker: Worker, recipe: Rec
     if workers == 1:
         results = (worker.play(scene) for scene in todo)
     else:
-        results = imap_unordered(_play_in_worker, todo, workers, _init_worker,
+        results = imap_unordered(play_in_worker, todo, workers, init_worker,
                                  (recipe, EPISODE_THREADS))
     try:
         for result in results:

@@ -29,6 +29,7 @@ class EpisodeResult:
     control_steps: int = 0
     plan_s: list[float] = field(default_factory=list)
     wall_s: float = 0.0
+    started: float = 0.0  # wall-clock start (time.time()), comparable across processes
     error: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -46,7 +47,7 @@ def play_episode(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: S
                  nominal: bool = False) -> EpisodeResult:
     """Play one scene to success or the step limit; an exception becomes a 'failed' result."""
     start = time.perf_counter()
-    result = EpisodeResult(scene.index, scene.seed, "done")
+    result = EpisodeResult(scene.index, scene.seed, "done", started=time.time())
     try:
         _play(task, policy, steerer, scene, suite, nominal, result)
     except Exception as exc:  # one broken episode must not sink the run: record it

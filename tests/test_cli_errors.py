@@ -25,6 +25,11 @@ TOY = "doubles:toy_policy"
     (("table",), "no finished episodes"),
     (("show", "7"), "no run 7"),
     (("demos", "nowhere", "--episodes", "1"), "no expert for task 'nowhere'"),
+    (("bench", "--np-sweep", "8,x"), "--np-sweep wants numbers separated by commas"),
+    (("bench", "--workers", "1,1.5"), "--workers wants integers"),
+    (("bench", "--reps", "0"), "--reps must be at least 1"),
+    (("bench", "--np", "1"), "INSPO needs at least 2 particles"),
+    (("bench", "--suite", "nope"), "unknown suite 'nope'"),
 ])
 def test_bad_input_is_one_line_exit_2(cli, args: tuple[str, ...], message: str) -> None:
     code, _, err = cli(*args)

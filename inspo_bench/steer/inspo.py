@@ -23,7 +23,7 @@ import torch
 
 from inspo_bench.errors import UserError
 from inspo_bench.steer.base import Plan, PlanContext
-from inspo_bench.steer.cost import chunk_cost, noise_regularizer
+from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer
 from inspo_bench.steer.params import choice, non_negative, positive_int
 
 FALLBACKS = ("least-violating", "lowest-cost", "closest")
@@ -62,20 +62,29 @@ class InspoSteerer:
             return fresh.clone(), fresh
         return torch.cat([self.warm[0], fresh]), torch.cat([self.warm[1], fresh])
 
+    def evaluate(self, ctx: PlanContext, obs: torch.Tensor, x: torch.Tensor) -> tuple[torch.Tensor, ChunkCost,
+                                                                                    torch.Tensor]:
+        """One batched forward pass: chunks, their constraint cost and J for every particle."""
+        actions = ctx.policy.sample(obs, x)
+        cost = chunk_cost(ctx, actions, self.lambda_c)
+        return actions, cost, cost.constraint + self.lambda_reg * noise_regularizer(x)
+
+    def descend(self, x: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
+        """One gradient step on J for all particles at once (a NaN/Inf gradient entry moves nothing)."""
+        (grad,) = torch.autograd.grad(total.sum(), x)
+        return (x - self.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)).detach()
+
     def plan(self, ctx: PlanContext) -> Plan:
         x, ref = self._initial(ctx)
         obs = ctx.obs[None].expand(self.np, *ctx.obs.shape)
         for iteration in range(1, self.kmax + 1):
-            x.requires_grad_(True)
-            actions = ctx.policy.sample(obs, x)
-            cost = chunk_cost(ctx, actions, self.lambda_c)
-            total = cost.constraint + self.lambda_reg * noise_regularizer(x)
+            with torch.set_grad_enabled(iteration < self.kmax):  # the last iteration never steps
+                x.requires_grad_(iteration < self.kmax)
+                actions, cost, total = self.evaluate(ctx, obs, x)
             feasible = cost.feasible
             if (iteration >= self.kmin and bool(feasible.any())) or iteration == self.kmax:
                 break
-            (grad,) = torch.autograd.grad(total.sum(), x)
-            with torch.no_grad():
-                x = x - self.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
+            x = self.descend(x, total)
         with torch.no_grad():
             chosen = self._select(x, ref, feasible, cost.exec_violation, total)
             keep = torch.argsort(total)[: self.np // 2]

@@ -1,0 +1,353 @@
+"""Planning-latency benchmark: every steerer timed on the same recorded planning problems.
+
+Why recorded problems: the simulator must not be in the timed region, and every method must face
+the same states. So the suite's first scenes are played once with INSPO (N_p = 32) and every planning
+context is kept (observation history, rollout start state, constraints). Each method then replays
+those contexts episode by episode, in order (warm starts behave as in a real episode), with the
+episode's seeded noise stream; a few calls are run first as warm-up and discarded.
+
+INSPO's *limit* is the time of the network passes it actually used, measured alone on the same
+contexts: (k - 1) batched forward+backward passes plus the final forward pass that finds a feasible
+chunk, for the k iterations the step took. Efficiency = limit / measured INSPO time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import statistics
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.evaluate import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker
+from inspo_bench.parallel import imap_unordered
+from inspo_bench.runner import play_episode
+from inspo_bench.scenestore import suite_scenes
+from inspo_bench.spec import Scene, load_suite
+from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.inspo import InspoSteerer
+
+
+@dataclass(frozen=True)
+class Method:
+    label: str
+    steerer: str
+    params: dict[str, Any] = field(default_factory=dict)
+    policy: str | None = None
+    nfe: int | None = None
+
+
+def default_methods(np_: int) -> list[Method]:
+    """The paper's Table I rows, each at its documented default setting."""
+    return [
+        Method("Drifting (1 NFE)", "none", {}, "drifting"),
+        Method("Diffusion Policy (100 NFE)", "none", {}, "diffusion", 100),
+        Method("Guided diffusion (10 NFE)", "guided", {}, None, 10),
+        Method("Guided diffusion (100 NFE)", "guided", {}, None, 100),
+        Method("Best-of-N (N=32)", "best_of_n", {}),
+        Method("Action projection (OSQP)", "projection", {}),
+        Method(inspo_label(np_), "inspo", {"np": np_}),
+    ]
+
+
+@dataclass
+class RecordedEpisode:
+    scene: Scene
+    contexts: list[PlanContext]
+
+
+@dataclass
+class Timing:
+    label: str
+    ms: list[float]  # one per timed planning call
+    infos: list[dict[str, Any]]
+
+    @property
+    def median(self) -> float:
+        return statistics.median(self.ms)
+
+    @property
+    def p90(self) -> float:
+        return percentile(self.ms, 90)
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    rank = (len(ordered) - 1) * q / 100
+    low = int(rank)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (ordered[high] - ordered[low]) * (rank - low)
+
+
+class _Recorder:
+    """A steerer wrapper that keeps every planning context it is handed."""
+
+    def __init__(self, inner: Any, keep: int) -> None:
+        self.inner, self.keep = inner, keep
+        self.name, self.default_policy = inner.name, inner.default_policy
+        self.contexts: list[PlanContext] = []
+
+    def params(self) -> dict[str, Any]:
+        return self.inner.params()
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def plan(self, ctx: PlanContext) -> Plan:
+        if len(self.contexts) < self.keep:
+            self.contexts.append(ctx)
+        return self.inner.plan(ctx)
+
+
+def record(suite_name: str, n_scenes: int, steps: int) -> list[RecordedEpisode]:
+    """Play the first scenes with INSPO (Np 32) and keep the first `steps` planning contexts of each."""
+    suite = load_suite(suite_name)
+    worker = Worker(Recipe(str(suite.path), "inspo", {"np": 32}))
+    scenes, _ = suite_scenes(suite, n_scenes, None)
+    episodes = []
+    for scene in scenes:
+        recorder = _Recorder(worker.steerer, steps)
+        result = play_episode(worker.task, worker.policy, recorder, scene, suite)
+        if result.status != "done":
+            raise UserError(f"recording scene {scene.index} failed: {(result.error or '').splitlines()[0]}")
+        episodes.append(RecordedEpisode(scene, recorder.contexts))
+    return episodes
+
+
+def replay(worker: Worker, episodes: list[RecordedEpisode]) -> Iterator[tuple[float, Plan]]:
+    """(seconds, plan) for every recorded context, episode by episode, as the runner would call it."""
+    for episode in episodes:
+        worker.steerer.reset()
+        generator = torch.Generator().manual_seed(episode.scene.seed)
+        for ctx in episode.contexts:
+            call = dataclasses.replace(ctx, policy=worker.policy, generator=generator)
+            tic = time.perf_counter()
+            plan = worker.steerer.plan(call)
+            yield time.perf_counter() - tic, plan
+
+
+class MethodRun:
+    """One method's worker and the timings of all its replayed calls."""
+
+    def __init__(self, suite_path: str, method: Method) -> None:
+        self.worker = Worker(Recipe(suite_path, method.steerer, method.params, method.policy, False, method.nfe))
+        self.timing = Timing(method.label, [], [])
+
+    def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
+        for _ in zip(range(calls), replay(self.worker, episodes), strict=False):
+            pass
+
+    def run_once(self, episodes: list[RecordedEpisode]) -> None:
+        for seconds, plan in replay(self.worker, episodes):
+            self.timing.ms.append(1e3 * seconds)
+            self.timing.infos.append(plan.info)
+
+
+class PassProbe:
+    """INSPO's two kinds of iteration alone, on every recorded context: forward+backward, and forward only."""
+
+    def __init__(self, suite_path: str, np_: int) -> None:
+        self.np = np_
+        self.worker = Worker(Recipe(suite_path, "inspo", {"np": np_}))
+        self.fb_ms: list[float] = []
+        self.f_ms: list[float] = []
+        generator = torch.Generator().manual_seed(0)
+        self.noise = torch.randn((np_, *self.worker.policy.noise_shape), generator=generator)
+
+    def _passes(self, ctx: PlanContext) -> tuple[float, float]:
+        steerer: InspoSteerer = self.worker.steerer
+        ctx = dataclasses.replace(ctx, policy=self.worker.policy)
+        obs = ctx.obs[None].expand(self.np, *ctx.obs.shape)
+        tic = time.perf_counter()
+        x = self.noise.clone().requires_grad_(True)
+        _, _, total = steerer.evaluate(ctx, obs, x)
+        steerer.descend(x, total)
+        middle = time.perf_counter()
+        with torch.no_grad():
+            steerer.evaluate(ctx, obs, self.noise)
+        return middle - tic, time.perf_counter() - middle
+
+    def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
+        for ctx in [c for e in episodes for c in e.contexts][:calls]:
+            self._passes(ctx)
+
+    def run_once(self, episodes: list[RecordedEpisode]) -> None:
+        for episode in episodes:
+            for ctx in episode.contexts:
+                fb, f = self._passes(ctx)
+                self.fb_ms.append(1e3 * fb)
+                self.f_ms.append(1e3 * f)
+
+
+def limit_ms(timing: Timing, fb_ms: float, f_ms: float) -> list[float]:
+    """Per call: (k - 1) forward+backward passes and one forward pass, for the k iterations it used."""
+    return [(info["iterations"] - 1) * fb_ms + f_ms for info in timing.infos]
+
+
+@dataclass
+class InspoScaling:
+    np: int
+    timing: Timing
+    fb_ms: float
+    f_ms: float
+
+    @property
+    def limit(self) -> float:
+        return statistics.median(limit_ms(self.timing, self.fb_ms, self.f_ms))
+
+    @property
+    def efficiency(self) -> float:
+        """Time of the unavoidable passes over the measured time, summed over all calls."""
+        return sum(limit_ms(self.timing, self.fb_ms, self.f_ms)) / sum(self.timing.ms)
+
+    @property
+    def mean_iterations(self) -> float:
+        return statistics.fmean(info["iterations"] for info in self.timing.infos)
+
+
+@dataclass
+class Throughput:
+    workers: int
+    episodes: int
+    seconds: float  # first episode start to last episode end (process start-up excluded)
+    control_steps: int
+
+    @property
+    def episodes_per_min(self) -> float:
+        return 60.0 * self.episodes / self.seconds
+
+
+def throughput(suite_path: str, method: Method, scenes: list[Scene], workers: int) -> Throughput:
+    """Episodes per minute with `workers` processes of one torch thread each, as `run --workers` plays them."""
+    recipe = Recipe(suite_path, method.steerer, method.params, method.policy, False, method.nfe)
+    results = list(imap_unordered(play_in_worker, scenes, workers, init_worker, (recipe, EPISODE_THREADS)))
+    failed = [r for r in results if r.status != "done"]
+    if failed:
+        raise UserError(f"throughput episode {failed[0].scene_index} failed: {(failed[0].error or '').splitlines()[0]}")
+    start = min(r.started for r in results)
+    end = max(r.started + r.wall_s for r in results)
+    return Throughput(workers, len(results), end - start, sum(r.control_steps for r in results))
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    suite: str = "pusht"
+    scenes: int = 4  # recorded episodes
+    steps: int = 12  # recorded planning calls per episode
+    reps: int = 3  # timed passes over all recorded calls
+    warmup: int = 3  # untimed calls first
+    threads: int = 2  # torch threads for the latency measurements
+    np: int = 32
+    np_sweep: tuple[int, ...] = (8, 16, 32, 64, 128, 256)
+    workers: tuple[int, ...] = (1, 2)
+    throughput_scenes: int = 10
+
+    def validate(self) -> None:
+        for name in ("scenes", "steps", "reps", "threads", "np", "throughput_scenes"):
+            if getattr(self, name) < 1:
+                raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(self, name)}")
+        if self.warmup < 0:
+            raise UserError(f"--warmup must not be negative, got {self.warmup}")
+        if min(self.np_sweep, default=2) < 2 or self.np < 2:
+            raise UserError("INSPO needs at least 2 particles (--np, --np-sweep)")
+        if min(self.workers, default=1) < 1:
+            raise UserError("--workers values must be at least 1")
+        load_suite(self.suite)  # an unknown or broken suite is refused before anything starts
+
+
+@dataclass
+class BenchReport:
+    config: BenchConfig
+    machine: dict[str, Any]
+    latency: list[Timing]
+    inspo: InspoScaling
+    scaling: list[InspoScaling]
+    throughput: list[Throughput]
+
+    def median(self, steerer_label_start: str) -> float | None:
+        found = [t.median for t in self.latency if t.label.startswith(steerer_label_start)]
+        return found[0] if found else None
+
+    def ratios(self) -> dict[str, float]:
+        """INSPO's median over each reference's median, all from this one run."""
+        ours = self.inspo.timing.median
+        refs = {"guided-10": "Guided diffusion (10", "guided-100": "Guided diffusion (100",
+                "diffusion-100": "Diffusion Policy", "drifting": "Drifting"}
+        return {f"INSPO / {name}": ours / m for name, start in refs.items()
+                if (m := self.median(start)) is not None}
+
+
+def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda _: None) -> BenchReport:
+    """Record the planning problems; time every method, INSPO's passes alone and N_p scaling; throughput.
+
+    The timed passes are interleaved (every method once, then again, `reps` times), so a slow spell of a
+    shared machine hits all methods alike and the ratios stay meaningful.
+    """
+    config.validate()
+    suite = load_suite(config.suite)
+    suite_path = str(suite.path)
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(config.threads)
+    try:
+        on_stage(f"recording {config.scenes} episodes")
+        episodes = record(suite_path, config.scenes, config.steps)
+        runs = {m.label: MethodRun(suite_path, m) for m in bench_methods(config)}
+        probes = {n: PassProbe(suite_path, n) for n in sorted({*config.np_sweep, config.np})}
+        for item in [*runs.values(), *probes.values()]:
+            item.warm_up(episodes, config.warmup)
+        for rep in range(config.reps):
+            for label, item in [*runs.items(), *((f"INSPO passes alone, Np={n}", p) for n, p in probes.items())]:
+                on_stage(f"pass {rep + 1}/{config.reps}: {label}")
+                item.run_once(episodes)
+        scaling = {n: InspoScaling(n, runs[inspo_label(n)].timing, statistics.median(p.fb_ms),
+                                   statistics.median(p.f_ms)) for n, p in probes.items()}
+        scenes, _ = suite_scenes(suite, config.throughput_scenes, None)
+        rates = []
+        for workers in config.workers:
+            on_stage(f"throughput, {workers} worker(s) x {EPISODE_THREADS} thread")
+            rates.append(throughput(suite_path, Method("INSPO", "inspo", {"np": config.np}), scenes, workers))
+    finally:
+        torch.set_num_threads(previous_threads)
+    latency = [runs[m.label].timing for m in default_methods(config.np)]
+    return BenchReport(config, machine(config.threads), latency, scaling[config.np],
+                       [scaling[n] for n in sorted(set(config.np_sweep))], rates)
+
+
+def inspo_label(np_: int) -> str:
+    return f"INSPO (Np={np_})"
+
+
+def bench_methods(config: BenchConfig) -> list[Method]:
+    """The comparison's methods, then INSPO at every other N_p of the sweep."""
+    extra = [Method(inspo_label(n), "inspo", {"np": n}) for n in sorted(set(config.np_sweep)) if n != config.np]
+    return default_methods(config.np) + extra
+
+
+def stage_count(config: BenchConfig) -> int:
+    """How many times run_benchmark calls on_stage (for a progress bar)."""
+    per_rep = len(bench_methods(config)) + len({*config.np_sweep, config.np})
+    return 1 + config.reps * per_rep + len(config.workers)
+
+
+def machine(threads: int) -> dict[str, Any]:
+    from inspo_bench import provenance
+
+    return {"host": provenance.host(), "cpu": _cpu_model(), "torch_threads": threads,
+            "versions": provenance.versions(), "git_rev": provenance.git_rev()}
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as handle:
+            for line in handle:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or "unknown"
