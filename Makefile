@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench paper-pusht nominal-pusht policies scenes demos clean
+.PHONY: install test test-all lint bench latency paper-pusht nominal-pusht policies scenes demos clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -26,7 +26,7 @@ test-all: install
 	$(PY) -m pytest -q -m ""
 
 lint: install
-	$(VENV)/bin/ruff check inspo_bench tests
+	$(VENV)/bin/ruff check inspo_bench tests benchmarks
 
 # The main job: the 50 Push-T state scenes through the shipped Drifting policy unsteered (constraints
 # on, and off for the nominal reference), best-of-N and INSPO, then the table.
@@ -36,6 +36,11 @@ bench: install
 	$(BENCH) run --suite pusht --steerer best_of_n --workers 2
 	$(BENCH) run --suite pusht --steerer inspo --np 32 --workers 2
 	$(BENCH) table --suite pusht --out results/pusht_table.md
+
+# Planning latency of every steerer on recorded Push-T problems, INSPO's limit, N_p scaling and
+# workers throughput (about 4 minutes here; tables, JSON and a PNG under results/bench/).
+latency: install
+	$(BENCH) bench --suite pusht --out results/bench
 
 # The state column of Table I: every method and setting on the 50 Push-T scenes (about an hour here).
 GUIDED_W ?= 3,30,300

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,7 +58,8 @@ class Horizons:
 
     def __post_init__(self) -> None:
         if not (1 <= self.execute <= self.predict) or self.observe < 1:
-            raise UserError(f"bad horizons {self}: need observe >= 1 and 1 <= execute <= predict")
+            raise UserError(f"'horizons' need observe >= 1 and 1 <= execute <= predict, got observe={self.observe}, "
+                            f"predict={self.predict}, execute={self.execute}")
 
 
 @dataclass(frozen=True)
@@ -81,20 +83,46 @@ class SuiteSpec:
                 "max_steps": self.max_steps, "plan_margin": self.plan_margin}
 
 
-def _require(table: dict[str, Any], key: str, kind: type, where: str) -> Any:
-    if key not in table:
-        raise UserError(f"{where}: missing key '{key}'")
-    value = table[key]
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if not isinstance(value, kind) or isinstance(value, bool):
-        raise UserError(f"{where}: '{key}' must be {kind.__name__}, got {value!r}")
-    return value
+# The suite-file schema: key -> (type, required). Nested tables are dicts of the same form.
+HORIZONS_SCHEMA: dict[str, tuple[type, bool]] = {"observe": (int, True), "predict": (int, True),
+                                                 "execute": (int, True)}
+SUITE_SCHEMA: dict[str, tuple[Any, bool]] = {
+    "name": (str, True), "task": (str, True), "obs": (str, True), "description": (str, False),
+    "max_steps": (int, True), "scene_seed": (int, True), "n_scenes": (int, True), "plan_margin": (float, True),
+    "scenes_file": (str, False), "horizons": (HORIZONS_SCHEMA, True), "policies": (dict, False),
+}
 
 
-def _policies(table: Any, where: str) -> dict[str, str]:
-    if not isinstance(table, dict) or not all(isinstance(v, str) for v in table.values()):
-        raise UserError(f"{where}: [policies] must map policy names to checkpoint file names")
+def validate_table(table: dict[str, Any], schema: dict[str, tuple[Any, bool]], where: str,
+                   prefix: str = "") -> dict[str, Any]:
+    """Check types, required and unknown keys; every message names the field (e.g. 'horizons.execute')."""
+    unknown = sorted(set(table) - set(schema))
+    if unknown:
+        raise UserError(f"{where}: unknown key '{prefix}{unknown[0]}' (known: {', '.join(sorted(schema))})")
+    clean: dict[str, Any] = {}
+    for key, (kind, required) in schema.items():
+        field_name = prefix + key
+        if key not in table:
+            if required:
+                raise UserError(f"{where}: missing key '{field_name}'")
+            continue
+        value = table[key]
+        if isinstance(kind, dict):
+            if not isinstance(value, dict):
+                raise UserError(f"{where}: '{field_name}' must be a table, got {value!r}")
+            clean[key] = validate_table(value, kind, where, f"{field_name}.")
+            continue
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise UserError(f"{where}: '{field_name}' must be {kind.__name__}, got {value!r}")
+        clean[key] = value
+    return clean
+
+
+def _policies(table: dict[str, Any], where: str) -> dict[str, str]:
+    if not all(isinstance(v, str) for v in table.values()):
+        raise UserError(f"{where}: 'policies' must map policy names to checkpoint file names")
     return dict(table)
 
 
@@ -115,26 +143,22 @@ def load_suite(name_or_path: str) -> SuiteSpec:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise UserError(f"{where} is not valid TOML: {exc}") from None
-    hz = _require(data, "horizons", dict, where)
-    horizons = Horizons(_require(hz, "observe", int, where), _require(hz, "predict", int, where),
-                        _require(hz, "execute", int, where))
-    scenes_file = data.get("scenes_file")
+    data = validate_table(data, SUITE_SCHEMA, where)
+    try:
+        horizons = Horizons(**data["horizons"])
+    except UserError as exc:
+        raise UserError(f"{where}: {exc}") from None
     suite = SuiteSpec(
-        name=_require(data, "name", str, where),
-        task=_require(data, "task", str, where),
-        obs=_require(data, "obs", str, where),
-        horizons=horizons,
-        max_steps=_require(data, "max_steps", int, where),
-        scene_seed=_require(data, "scene_seed", int, where),
-        n_scenes=_require(data, "n_scenes", int, where),
-        plan_margin=_require(data, "plan_margin", float, where),
-        path=path,
-        description=data.get("description", ""),
-        scenes_file=(path.parent / scenes_file) if scenes_file else None,
+        name=data["name"], task=data["task"], obs=data["obs"], horizons=horizons,
+        max_steps=data["max_steps"], scene_seed=data["scene_seed"], n_scenes=data["n_scenes"],
+        plan_margin=data["plan_margin"], path=path, description=data.get("description", ""),
+        scenes_file=(path.parent / data["scenes_file"]) if data.get("scenes_file") else None,
         policies=_policies(data.get("policies", {}), where),
     )
     if suite.max_steps < 1 or suite.n_scenes < 1:
-        raise UserError(f"{where}: max_steps and n_scenes must be positive")
+        raise UserError(f"{where}: 'max_steps' and 'n_scenes' must be positive")
+    if not math.isfinite(suite.plan_margin) or suite.plan_margin < 0:
+        raise UserError(f"{where}: 'plan_margin' must be a finite number >= 0, got {suite.plan_margin}")
     return suite
 
 

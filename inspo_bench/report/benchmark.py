@@ -95,6 +95,7 @@ def plot(report: BenchReport, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import ScalarFormatter
 
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
     nps = [s.np for s in report.scaling]
@@ -108,6 +109,9 @@ def plot(report: BenchReport, path: Path) -> Path:
     left.set(xscale="log", yscale="log", xlabel="particles N_p", ylabel="ms per control step",
              title=f"{report.config.suite}: planning latency")
     left.set_xticks(nps, [str(n) for n in nps])
+    left.yaxis.set_major_formatter(ScalarFormatter())
+    left.yaxis.set_minor_formatter(ScalarFormatter())
+    left.tick_params(axis="y", which="minor", labelsize=7)
     left.legend(fontsize=8)
     workers = [t.workers for t in report.throughput]
     right.bar([str(w) for w in workers], [t.episodes_per_min for t in report.throughput])
