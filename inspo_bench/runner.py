@@ -14,6 +14,7 @@ import torch
 from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
 from inspo_bench.steer.base import PlanContext, Steerer
+from inspo_bench.steer.cost import NonFiniteActions
 
 
 @dataclass
@@ -76,6 +77,9 @@ def _play(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, s
         result.plan_s.append(time.perf_counter() - tic)
         result.control_steps += 1
         plan_infos.append(plan.info)
+        if not np.all(np.isfinite(plan.actions[: hz.execute])):  # never send NaN/Inf to the robot
+            raise NonFiniteActions(f"steerer '{steerer.name}' returned non-finite actions at control step "
+                                   f"{result.control_steps}; nothing was executed")
         for action in plan.actions[: hz.execute]:
             outcome = task.step(action)
             result.steps += 1

@@ -52,3 +52,23 @@ class LinePolicy:
         ramp = torch.linspace(1.0 / noise.shape[1], 1.0, noise.shape[1])[None, :, None]
         bend = 25.0 * noise.mean(dim=1, keepdim=True)  # one lateral offset per chunk, smooth in time
         return agent[:, None] + ramp * (goal - agent)[:, None] + torch.sin(ramp * torch.pi) * bend
+
+
+class NanPolicy(LinePolicy):
+    """LinePolicy whose chunk is NaN wherever the noise's first entry is positive (or everywhere)."""
+
+    name = "nan"
+    digest = "nan-policy-v1"
+
+    def __init__(self, everywhere: bool = False) -> None:
+        super().__init__()
+        self.everywhere = everywhere
+
+    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        chunk = super().sample(obs, noise)
+        broken = torch.ones(len(noise), dtype=torch.bool) if self.everywhere else noise[:, 0, 0] > 0
+        return torch.where(broken[:, None, None], torch.full_like(chunk, torch.nan), chunk)
+
+
+def nan_everywhere_policy(suite: SuiteSpec) -> NanPolicy:
+    return NanPolicy(everywhere=True)

@@ -7,7 +7,7 @@ from typing import Any
 import torch
 
 from inspo_bench.steer.base import Plan, PlanContext
-from inspo_bench.steer.cost import chunk_cost, noise_regularizer
+from inspo_bench.steer.cost import chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import non_negative, positive_int
 
 
@@ -31,6 +31,7 @@ class BestOfNSteerer:
         noise = torch.randn((self.n, *ctx.policy.noise_shape), generator=ctx.generator)
         actions = ctx.policy.sample(ctx.obs[None].expand(self.n, *ctx.obs.shape), noise)
         cost = chunk_cost(ctx, actions, self.lambda_c)
+        require_finite(cost)
         total = cost.constraint + self.lambda_reg * noise_regularizer(noise)
         best = int(total.argmin())
         return Plan(actions[best].numpy(), {"feasible": bool(cost.feasible[best]), "cost": float(total[best]),

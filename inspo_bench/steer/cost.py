@@ -4,6 +4,9 @@ J(x) = sum_j max(lambda_j c_j(s_t, A), 0) + lambda_reg ((||x||^2 / dim x) - 1)^2
 evaluated on the differentiable rollout of the *full* predicted chunk (hinge summed over every
 predicted substep, so the gradient pushes every offending point), and feasibility is decided on the
 execution chunk only (the first T_e actions), with the suite's planning margin.
+
+A chunk with any NaN or Inf action gets infinite cost and violation (and no gradient), so no steerer
+can rank it first or call it feasible; the runner refuses to execute one in any case.
 """
 
 from __future__ import annotations
@@ -16,10 +19,15 @@ from inspo_bench.constraints import total_violation
 from inspo_bench.steer.base import PlanContext
 
 
+class NonFiniteActions(RuntimeError):
+    """Every candidate chunk had NaN or Inf actions: nothing safe to execute."""
+
+
 @dataclass
 class ChunkCost:
-    constraint: torch.Tensor  # (B,) hinge penalty over the full chunk
+    constraint: torch.Tensor  # (B,) hinge penalty over the full chunk (inf for a non-finite chunk)
     exec_violation: torch.Tensor  # (B,) worst violation over the execution chunk (<= 0: feasible)
+    finite: torch.Tensor  # (B,) every action of the chunk is a finite number
 
     @property
     def feasible(self) -> torch.Tensor:
@@ -28,14 +36,22 @@ class ChunkCost:
 
 def chunk_cost(ctx: PlanContext, actions: torch.Tensor, weight: float) -> ChunkCost:
     """Constraint part of J for chunks (B, T, A) in world units."""
+    finite = torch.isfinite(actions).flatten(1).all(-1)
     if not ctx.constraints:
         zeros = actions.new_zeros(actions.shape[0])
-        return ChunkCost(zeros, zeros - 1.0)
-    points = ctx.predict(actions)  # (B, T, S, 2)
-    violation = total_violation(ctx.constraints, points, margin=ctx.margin)  # (B, T, S)
-    constraint = torch.relu(weight * violation).flatten(1).sum(-1)
-    exec_violation = violation[:, : ctx.execute].flatten(1).max(-1).values
-    return ChunkCost(constraint, exec_violation)
+        constraint, exec_violation = zeros, zeros - 1.0
+    else:
+        points = ctx.predict(actions)  # (B, T, S, 2)
+        violation = total_violation(ctx.constraints, points, margin=ctx.margin)  # (B, T, S)
+        constraint = torch.relu(weight * violation).flatten(1).sum(-1)
+        exec_violation = violation[:, : ctx.execute].flatten(1).max(-1).values
+    inf = torch.full_like(constraint, torch.inf)
+    return ChunkCost(torch.where(finite, constraint, inf), torch.where(finite, exec_violation, inf), finite)
+
+
+def require_finite(cost: ChunkCost) -> None:
+    if not bool(cost.finite.any()):
+        raise NonFiniteActions("every candidate chunk has NaN or Inf actions; none is executed")
 
 
 def noise_regularizer(x: torch.Tensor) -> torch.Tensor:

@@ -23,7 +23,7 @@ import torch
 
 from inspo_bench.errors import UserError
 from inspo_bench.steer.base import Plan, PlanContext
-from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer
+from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import choice, non_negative, positive_int
 
 FALLBACKS = ("least-violating", "lowest-cost", "closest")
@@ -86,21 +86,23 @@ class InspoSteerer:
                 break
             x = self.descend(x, total)
         with torch.no_grad():
-            chosen = self._select(x, ref, feasible, cost.exec_violation, total)
-            keep = torch.argsort(total)[: self.np // 2]
+            chosen = self._select(x, ref, cost, total)
+            keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: self.np // 2]
             self.warm = (x[keep].detach().clone(), ref[keep].clone())
             info = {"iterations": iteration, "feasible": bool(feasible[chosen]),
                     "n_feasible": int(feasible.sum()), "cost": float(total[chosen])}
             return Plan(actions[chosen].detach().numpy(), info)
 
-    def _select(self, x: torch.Tensor, ref: torch.Tensor, feasible: torch.Tensor, exec_violation: torch.Tensor,
-                total: torch.Tensor) -> int:
-        distance = (x - ref).flatten(1).norm(dim=-1)
-        if bool(feasible.any()):
-            return int(torch.where(feasible, distance, torch.inf).argmin())
+    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor) -> int:
+        """The feasible particle closest to its reference; else the fallback (never a non-finite chunk)."""
+        require_finite(cost)
+        distance = torch.where(cost.finite, (x - ref).flatten(1).norm(dim=-1), torch.inf)
+        if bool(cost.feasible.any()):
+            return int(torch.where(cost.feasible, distance, torch.inf).argmin())
         if self.fallback == "lowest-cost":
-            return int(total.argmin())
+            return int(torch.nan_to_num(total, nan=torch.inf).argmin())
         if self.fallback == "closest":
             return int(distance.argmin())
+        exec_violation = cost.exec_violation
         best = exec_violation.min()
         return int(torch.where(exec_violation <= best + 1e-9, total, torch.inf).argmin())
