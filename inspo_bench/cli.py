@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
+from functools import partial
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -184,6 +185,10 @@ def run(
     smooth: Annotated[str | None, typer.Option("--smooth", help="Projection smoothness weight.")] = None,
     relin: Annotated[str | None, typer.Option("--relin", help="Projection re-linearizations.")] = None,
     param: Annotated[list[str] | None, typer.Option("--param", help="Extra steerer parameter KEY=VALUE.")] = None,
+    executor: Annotated[str, typer.Option("--executor", help="local (processes here) | ray (a Ray cluster).")]
+    = "local",
+    ray_address: Annotated[str | None, typer.Option("--ray-address", help="Ray cluster (default $RAY_ADDRESS; "
+                                                     "'auto': the running one; none: start a local one).")] = None,
     db_url: DbOption = None,
 ) -> None:
     """Run (or resume) a suite through a steerer, one database row per episode; comma lists sweep."""
@@ -201,7 +206,7 @@ def run(
         for params in combos:
             label = ", ".join(f"{k}={v}" for k, v in params.items()) + (f" nfe={nfe_value}" if nfe_value else "")
             _run_one(suite, steerer, params, policy, n_scenes, scene_seed, workers, nominal, db_url, nfe_value,
-                     label, run_suite)
+                     label, partial(run_suite, executor=executor, ray_address=ray_address))
 
 
 def _run_one(suite: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,

@@ -14,6 +14,7 @@ from typing import Any
 
 from sqlalchemy import (
     JSON,
+    BigInteger,
     Boolean,
     DateTime,
     Float,
@@ -28,7 +29,7 @@ from sqlalchemy import (
     select,
 )
 from sqlalchemy.engine import Engine, make_url
-from sqlalchemy.exc import ArgumentError, OperationalError, SQLAlchemyError
+from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError, ProgrammingError, SQLAlchemyError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 
 from inspo_bench.errors import UserError
@@ -55,7 +56,7 @@ class Run(Base):
     policy: Mapped[str] = mapped_column(String(200))
     checkpoint_sha256: Mapped[str | None] = mapped_column(String(64))
     nominal: Mapped[bool] = mapped_column(Boolean, default=False)
-    scene_seed: Mapped[int | None] = mapped_column(Integer)
+    scene_seed: Mapped[int | None] = mapped_column(BigInteger)
     nfe: Mapped[int | None] = mapped_column(Integer)
     obs: Mapped[str | None] = mapped_column(String(20))
     config: Mapped[dict[str, Any]] = mapped_column(JSON)
@@ -73,7 +74,7 @@ class Episode(Base):
     id: Mapped[int] = mapped_column(primary_key=True)
     run_id: Mapped[int] = mapped_column(ForeignKey("runs.id"), index=True)
     scene_index: Mapped[int] = mapped_column(Integer)
-    seed: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(BigInteger)  # 32-bit unsigned: beyond PostgreSQL's INTEGER
     status: Mapped[str] = mapped_column(String(10))  # 'done' | 'failed'
     score: Mapped[float | None] = mapped_column(Float)
     task_score: Mapped[float | None] = mapped_column(Float)
@@ -121,10 +122,18 @@ def open_db(url: str | None = None) -> Engine:
         engine = create_engine(url, connect_args={"timeout": SQLITE_TIMEOUT_S} if sqlite else {})
         if sqlite:
             event.listen(engine, "connect", _sqlite_pragmas)
-        Base.metadata.create_all(engine)
+        _create_tables(engine)
     except (SQLAlchemyError, ImportError) as exc:
         raise UserError(f"cannot open database {safe_url(url)}: {_reason(exc)}") from None
     return engine
+
+
+def _create_tables(engine: Engine) -> None:
+    """Create missing tables; a second driver creating them at the same instant just finds them."""
+    try:
+        Base.metadata.create_all(engine)
+    except (IntegrityError, ProgrammingError):
+        Base.metadata.create_all(engine)
 
 
 def _sqlite_pragmas(dbapi_conn: Any, _record: Any) -> None:
@@ -145,16 +154,24 @@ def db_error(exc: SQLAlchemyError, url: str) -> UserError:
 
 
 def get_or_create_run(engine: Engine, config_hash: str, fields: dict[str, Any]) -> Run:
-    with Session(engine, expire_on_commit=False) as session:
-        run = session.scalars(select(Run).where(Run.config_hash == config_hash)).first()
-        if run is None:
-            run = Run(config_hash=config_hash, **fields)
-            session.add(run)
-        else:
-            run.status = "running"
-            run.finished_at = None
-        session.commit()
-        return run
+    """The run of this configuration, created if new; two drivers creating it at once get the same row."""
+    for attempt in range(2):
+        with Session(engine, expire_on_commit=False) as session:
+            run = session.scalars(select(Run).where(Run.config_hash == config_hash)).first()
+            if run is None:
+                run = Run(config_hash=config_hash, **fields)
+                session.add(run)
+            else:
+                run.status = "running"
+                run.finished_at = None
+            try:
+                session.commit()
+                return run
+            except IntegrityError:  # another driver inserted the same configuration first
+                session.rollback()
+                if attempt:
+                    raise
+    raise AssertionError("unreachable")
 
 
 def finished_scenes(engine: Engine, run_id: int) -> set[int]:
@@ -166,11 +183,18 @@ def finished_scenes(engine: Engine, run_id: int) -> set[int]:
 
 
 def write_episode(engine: Engine, run_id: int, values: dict[str, Any]) -> None:
-    """One transaction per episode; a failed attempt at the same scene is replaced."""
-    with Session(engine) as session, session.begin():
-        session.execute(delete(Episode).where(Episode.run_id == run_id,
-                                              Episode.scene_index == values["scene_index"]))
-        session.add(Episode(run_id=run_id, **values))
+    """One transaction per episode; an earlier row of the same scene (a failed attempt, or the same episode
+    written by a second driver racing on this run) is replaced, so a scene never has two rows."""
+    for attempt in range(3):
+        try:
+            with Session(engine) as session, session.begin():
+                session.execute(delete(Episode).where(Episode.run_id == run_id,
+                                                      Episode.scene_index == values["scene_index"]))
+                session.add(Episode(run_id=run_id, **values))
+            return
+        except IntegrityError:  # the other driver's row committed between our delete and insert
+            if attempt == 2:
+                raise
 
 
 def set_run_status(engine: Engine, run_id: int, status: str) -> None:

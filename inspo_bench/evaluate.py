@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import statistics
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,6 +22,8 @@ from inspo_bench.parallel import imap_unordered
 from inspo_bench.runner import EpisodeResult, play_episode
 from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, config_hash, load_suite
+
+EXECUTORS = ("local", "ray")
 
 
 @dataclass(frozen=True)
@@ -117,10 +119,17 @@ class RunSummary:
 def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
               scene_seed: int | None, workers: int, nominal: bool, db_url: str | None,
               on_start: Callable[[int, int], None] | None = None,
-              on_episode: Callable[[EpisodeResult], None] | None = None, nfe: int | None = None) -> RunSummary:
-    """Run (or resume) one configuration over its scenes; returns what was done."""
+              on_episode: Callable[[EpisodeResult], None] | None = None, nfe: int | None = None,
+              executor: str = "local", ray_address: str | None = None) -> RunSummary:
+    """Run (or resume) one configuration over its scenes; returns what was done.
+
+    `executor` says where episodes play ('local': this process or a local process pool; 'ray': actors
+    on a Ray cluster). It never changes results, so it is not part of the run's identity.
+    """
     if workers < 1:
         raise UserError("--workers must be at least 1")
+    if executor not in EXECUTORS:
+        raise UserError(f"--executor must be one of {', '.join(EXECUTORS)}, got '{executor}'")
     suite = load_suite(suite_name)
     if nfe is not None and (not isinstance(nfe, int) or isinstance(nfe, bool) or nfe < 1):
         raise UserError(f"--nfe must be a positive integer, got {nfe!r}")
@@ -139,7 +148,8 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
     todo = [s for s in scenes if s.index not in done]
     if on_start is not None:
         on_start(run.id, len(todo))
-    failed = _play_all(engine, url, run.id, worker, recipe, todo, workers, on_episode)
+    results = _results(worker, recipe, todo, workers, executor, ray_address)
+    failed = _write_all(engine, url, run.id, results, on_episode)
     _finish(engine, url, run.id, {s.index for s in scenes})
     return RunSummary(run.id, len(scenes), len(scenes) - len(todo), len(todo), failed)
 
@@ -154,14 +164,20 @@ def _run_fields(worker: Worker, config: dict[str, Any], scene_seed: int | None) 
     }
 
 
-def _play_all(engine: Engine, url: str, run_id: int, worker: Worker, recipe: Recipe, todo: list[Scene],
-              workers: int, on_episode: Callable[[EpisodeResult], None] | None) -> int:
-    failed = 0
+def _results(worker: Worker, recipe: Recipe, todo: list[Scene], workers: int, executor: str,
+             ray_address: str | None) -> Iterator[EpisodeResult]:
+    if executor == "ray":
+        from inspo_bench.ray_executor import play_on_ray
+
+        return play_on_ray(recipe, todo, workers, ray_address, EPISODE_THREADS)
     if workers == 1:
-        results = (worker.play(scene) for scene in todo)
-    else:
-        results = imap_unordered(play_in_worker, todo, workers, init_worker,
-                                 (recipe, EPISODE_THREADS))
+        return (worker.play(scene) for scene in todo)
+    return imap_unordered(play_in_worker, todo, workers, init_worker, (recipe, EPISODE_THREADS))
+
+
+def _write_all(engine: Engine, url: str, run_id: int, results: Iterator[EpisodeResult],
+               on_episode: Callable[[EpisodeResult], None] | None) -> int:
+    failed = 0
     try:
         for result in results:
             try:

@@ -72,3 +72,23 @@ class NanPolicy(LinePolicy):
 
 def nan_everywhere_policy(suite: SuiteSpec) -> NanPolicy:
     return NanPolicy(everywhere=True)
+
+
+class CrashOncePolicy(ToyPolicy):
+    """ToyPolicy whose process dies (os._exit) at its first call, once per marker file: a lost worker."""
+
+    name = "crash-once"
+
+    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        import os
+        from pathlib import Path
+
+        marker = Path(os.environ["INSPO_TEST_CRASH_MARKER"])
+        if not marker.exists():
+            marker.write_text(str(os.getpid()))
+            os._exit(1)
+        return super().sample(obs, noise)
+
+
+def crash_once_policy(suite: SuiteSpec) -> CrashOncePolicy:
+    return CrashOncePolicy(suite)

@@ -25,6 +25,7 @@ TOY = "doubles:toy_policy"
     (("table",), "no finished episodes"),
     (("show", "7"), "no run 7"),
     (("demos", "nowhere", "--episodes", "1"), "no expert for task 'nowhere'"),
+    (("run", "--suite", "smoke", "--policy", TOY, "--executor", "dask"), "--executor must be one of local, ray"),
     (("bench", "--np-sweep", "8,x"), "--np-sweep wants numbers separated by commas"),
     (("bench", "--workers", "1,1.5"), "--workers wants integers"),
     (("bench", "--reps", "0"), "--reps must be at least 1"),

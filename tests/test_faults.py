@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import torch
 from doubles import NanPolicy
+from rows import assert_rows_equal
 from test_steerers import SCENE, _context
 
 from inspo_bench.runner import play_episode
@@ -93,7 +94,7 @@ def test_sigkill_then_rerun_gives_each_planned_episode_once(tmp_path: Path, work
     after = _rows(killed_db)
     assert [r[0] for r in after] == [0, 1, 2, 3, 4]  # every planned episode, each exactly once
     assert set(before) <= set(after)  # episodes finished before the kill were kept, not replayed
-    assert after == _rows(clean_db)  # and everything equals an uninterrupted run
+    assert_rows_equal(after, _rows(clean_db))  # and everything equals an uninterrupted run
     with sqlite3.connect(killed_db) as conn:
         assert conn.execute("SELECT status FROM runs").fetchall() == [("finished",)]
 

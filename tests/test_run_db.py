@@ -6,6 +6,7 @@ import sqlite3
 from pathlib import Path
 
 import pytest
+from rows import assert_rows_equal
 from sqlalchemy import create_engine, text
 
 from inspo_bench import evaluate
@@ -39,7 +40,7 @@ def test_process_pool_gives_the_same_episodes_as_serial(cli, isolated: Path) -> 
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2", "--workers", "2", "--db",
                f"sqlite:///{isolated / 'pool.db'}")[0] == 0
     query = "select scene_index, seed, task_score, violation_steps, steps from episodes order by scene_index"
-    assert _rows(isolated / "serial.db", query) == _rows(isolated / "pool.db", query)
+    assert_rows_equal(_rows(isolated / "serial.db", query), _rows(isolated / "pool.db", query))
 
 
 def test_shipped_policy_gives_identical_episodes_serial_and_pooled(cli, isolated: Path) -> None:
@@ -47,7 +48,7 @@ def test_shipped_policy_gives_identical_episodes_serial_and_pooled(cli, isolated
         assert cli("run", "--suite", "smoke", "--policy", "drifting", "--workers", workers, "--db",
                    f"sqlite:///{isolated / (name + '.db')}")[0] == 0
     query = "select scene_index, task_score, violation_steps, steps from episodes order by scene_index"
-    assert _rows(isolated / "serial.db", query) == _rows(isolated / "pool.db", query)
+    assert_rows_equal(_rows(isolated / "serial.db", query), _rows(isolated / "pool.db", query))
 
 
 def test_interrupted_run_resumes_with_no_duplicate_and_no_missing_episode(cli, isolated: Path,
