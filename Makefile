@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench latency paper-pusht nominal-pusht policies scenes demos clean
+.PHONY: install test test-all lint bench latency paper-pusht nominal-can can-data nominal-pusht policies scenes demos clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -78,3 +78,16 @@ demos: install
 
 clean:
 	rm -rf $(VENV) results/inspo.db results/scenes
+
+# Can (robosuite): expert demonstrations, the rollout model's fit, and the 50 frozen trials.
+can-data: install
+	$(BENCH) demos can --episodes 200 --seed 0 --workers 2 --out inspo_bench/data/can_demos.npz
+	$(PY) -m inspo_bench.tasks.can.rollout
+	$(BENCH) scenes can --seed 0 --n 50 --workers 2 --format json > suites/can_scenes.json
+
+# Both unsteered Can policies over the 50 trials, constraints off and on.
+nominal-can: install
+	for p in drifting diffusion; do \
+	  $(BENCH) run --suite can --steerer none --policy $$p --workers 2 --nominal && \
+	  $(BENCH) run --suite can --steerer none --policy $$p --workers 2 || exit 1; done
+	$(BENCH) table --suite can --out results/can_table.md

@@ -19,7 +19,8 @@ from inspo_bench.errors import UserError
 from inspo_bench.parallel import imap_unordered
 from inspo_bench.registry import load_object
 
-DEMO_EPISODES = {"pusht": "inspo_bench.tasks.pusht.demos:demo_episode"}
+DEMO_EPISODES = {"pusht": "inspo_bench.tasks.pusht.demos:demo_episode",
+                 "can": "inspo_bench.tasks.can.demos:demo_episode"}
 
 
 def _episode(job: tuple[str, int, int]) -> dict[str, Any]:
@@ -55,7 +56,7 @@ def generate(task: str, episodes: int, seed: int, workers: int, out: Path,
         state=np.concatenate([ep["state"] for ep in kept]),
         episode_ends=np.cumsum([len(ep["action"]) for ep in kept]),
         episode_index=np.array([ep["index"] for ep in kept]),
-        coverage=np.array([ep["coverage"] for ep in kept]),
+        **{key: np.array([ep[key] for ep in kept]) for key in ("coverage", "style") if key in kept[0]},
         attempted=np.array(episodes), seed=np.array(seed), task=np.array(task), seconds=np.array(seconds),
     )
     tmp.replace(out)

@@ -55,7 +55,7 @@ class Worker:
             self.policy = registry.policy_factory(self.policy_name)(self.suite, **options)
         except TypeError:
             raise UserError(f"policy '{self.policy_name}' takes no --nfe (it is a one-step policy)") from None
-        self.task = registry.task_class(self.suite.task)(self.suite.obs, self.suite.horizons.predict)
+        self.task = self.suite.make_task()
 
     def play(self, scene: Scene) -> EpisodeResult:
         return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal)

@@ -13,8 +13,9 @@ from typing import Any
 
 from inspo_bench.errors import UserError
 
-TASKS = {"pusht": "inspo_bench.tasks.pusht.task:PushTTask"}
-SCENE_GENERATORS = {"pusht": "inspo_bench.tasks.pusht.scenes:generate_scene"}
+TASKS = {"pusht": "inspo_bench.tasks.pusht.task:PushTTask", "can": "inspo_bench.tasks.can.task:CanTask"}
+SCENE_GENERATORS = {"pusht": "inspo_bench.tasks.pusht.scenes:generate_scene",
+                    "can": "inspo_bench.tasks.can.scenes:generate_scene"}
 STEERERS = {
     "none": "inspo_bench.steer.none:NoSteerer",
     "best_of_n": "inspo_bench.steer.best_of_n:BestOfNSteerer",

@@ -76,11 +76,24 @@ class SuiteSpec:
     description: str = ""
     scenes_file: Path | None = field(default=None)
     policies: dict[str, str] = field(default_factory=dict)  # policy name -> shipped checkpoint file
+    options: dict[str, Any] = field(default_factory=dict)  # task constructor keywords ([options])
 
     def semantic(self) -> dict[str, Any]:
         """What identifies the suite's episodes (the file path does not)."""
-        return {"name": self.name, "task": self.task, "obs": self.obs, "horizons": asdict(self.horizons),
-                "max_steps": self.max_steps, "plan_margin": self.plan_margin}
+        semantic = {"name": self.name, "task": self.task, "obs": self.obs, "horizons": asdict(self.horizons),
+                    "max_steps": self.max_steps, "plan_margin": self.plan_margin}
+        if self.options:  # only when present, so suites without options keep their run hashes
+            semantic["options"] = self.options
+        return semantic
+
+    def make_task(self) -> Any:
+        """The suite's task object (one simulator), built from its [options]."""
+        from inspo_bench import registry
+
+        try:
+            return registry.task_class(self.task)(self.obs, self.horizons.predict, **self.options)
+        except TypeError as exc:
+            raise UserError(f"suite '{self.name}': bad [options] for task '{self.task}': {exc}") from None
 
 
 # The suite-file schema: key -> (type, required). Nested tables are dicts of the same form.
@@ -90,6 +103,7 @@ SUITE_SCHEMA: dict[str, tuple[Any, bool]] = {
     "name": (str, True), "task": (str, True), "obs": (str, True), "description": (str, False),
     "max_steps": (int, True), "scene_seed": (int, True), "n_scenes": (int, True), "plan_margin": (float, True),
     "scenes_file": (str, False), "horizons": (HORIZONS_SCHEMA, True), "policies": (dict, False),
+    "options": (dict, False),  # task-specific settings, passed to the task's constructor (which checks them)
 }
 
 
@@ -154,6 +168,7 @@ def load_suite(name_or_path: str) -> SuiteSpec:
         plan_margin=data["plan_margin"], path=path, description=data.get("description", ""),
         scenes_file=(path.parent / data["scenes_file"]) if data.get("scenes_file") else None,
         policies=_policies(data.get("policies", {}), where),
+        options=data.get("options", {}),
     )
     if suite.max_steps < 1 or suite.n_scenes < 1:
         raise UserError(f"{where}: 'max_steps' and 'n_scenes' must be positive")

@@ -75,25 +75,27 @@ class EMA:
 
 def heldout_scenes(task: str, n: int) -> list[Scene]:
     """Obstacle-free starts drawn apart from demonstrations and benchmark scenes."""
-    if task != "pusht":
+    starts = {"pusht": "inspo_bench.tasks.pusht.scenes:random_start",
+              "can": "inspo_bench.tasks.can.scenes:random_start"}
+    if task not in starts:
         raise UserError(f"no held-out evaluation for task '{task}'")
-    from inspo_bench.tasks.pusht.scenes import random_start
+    from inspo_bench.registry import load_object
 
+    random_start = load_object(starts[task])
     scenes = []
     for i in range(n):
-        start = random_start(np.random.default_rng(derive_seed("pusht-heldout", i)))
-        scenes.append(Scene(i, derive_seed("pusht-heldout-noise", i), tuple(float(v) for v in start), ()))
+        start = random_start(np.random.default_rng(derive_seed(f"{task}-heldout", i)))
+        scenes.append(Scene(i, derive_seed(f"{task}-heldout-noise", i), tuple(float(v) for v in start), ()))
     return scenes
 
 
 def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene]) -> float:
     """Mean task score of the unsteered policy over obstacle-free scenes."""
-    from inspo_bench import registry
     from inspo_bench.runner import play_episode
     from inspo_bench.steer.none import NoSteerer
 
     suite = load_suite(suite_name)
-    task = registry.task_class(suite.task)(suite.obs, suite.horizons.predict)
+    task = suite.make_task()
     results = [play_episode(task, policy, NoSteerer(), s, suite, nominal=True) for s in scenes]
     failed = [r.error for r in results if r.status != "done"]
     if failed:

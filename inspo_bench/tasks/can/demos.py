@@ -1,0 +1,26 @@
+"""One Can expert demonstration from a seed: the can's start pose and the expert's style both derived."""
+
+from __future__ import annotations
+
+from dataclasses import astuple
+from typing import Any
+
+import numpy as np
+
+from inspo_bench.spec import derive_seed
+from inspo_bench.tasks.can.expert import CanExpert, Style, run_expert
+from inspo_bench.tasks.can.scenes import MAX_STEPS, _shared_sim, random_start
+
+NO_OBSTACLE = np.array([0.0, 0.0, -1.0])  # demonstrations are nominal: the sphere is parked under the floor
+
+
+def demo_episode(seed: int, index: int) -> dict[str, Any]:
+    start = random_start(np.random.default_rng(derive_seed("can-demo-start", seed, index)))
+    sim = _shared_sim()
+    sim.reset(start[:2], start[2], NO_OBSTACLE)
+    rng = np.random.default_rng(derive_seed("can-demo-expert", seed, index))
+    style = Style.sample(rng)
+    episode = run_expert(sim, CanExpert(style, rng), MAX_STEPS)
+    return {"index": index, "obs": episode["obs"].astype(np.float32), "action": episode["action"].astype(np.float32),
+            "state": episode["state"], "success": bool(episode["success"]),
+            "style": np.array(astuple(style)[:5], dtype=np.float64)}

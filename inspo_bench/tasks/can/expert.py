@@ -1,0 +1,134 @@
+"""A scripted pick-and-place expert with per-episode style: approach, descend, grasp, lift, transport
+(straight or via a side waypoint, optionally tilting the wrist), lower, release, retreat.
+
+It commands OSC_POSE deltas by proportional control of the end-effector pose, with a per-episode speed
+cap, so demonstrations vary in path, height, speed and wrist tilt for a generative policy to learn.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE, CanSim
+
+GOAL_XY = (0.175, 0.37)  # inside the can's target quadrant of bin 2 (its centre is at the arm's reach limit)
+OPEN, CLOSE = -1.0, 1.0
+
+
+@dataclass(frozen=True)
+class Style:
+    speed: float  # largest |action| on position axes
+    hover: float  # approach height above the can (m)
+    height: float  # transport height (m)
+    side: float  # lateral waypoint offset in x during transport (m), 0 = straight
+    tilt: float  # wrist tilt (rad) about x during transport, 0 = upright
+    goal: tuple[float, float]
+
+    @staticmethod
+    def sample(rng: np.random.Generator) -> Style:
+        return Style(speed=float(rng.uniform(0.6, 1.0)), hover=float(rng.uniform(0.06, 0.14)),
+                     height=float(rng.uniform(1.0, 1.1)), side=float(rng.choice([0.0, rng.uniform(-0.08, 0.08)])),
+                     tilt=float(rng.uniform(0.15, 0.4)) * (1 if rng.random() < 0.5 else -1) if rng.random() < 0.35
+                     else 0.0,
+                     goal=(GOAL_XY[0] + float(rng.uniform(-0.02, 0.02)), GOAL_XY[1] + float(rng.uniform(-0.02, 0.02))))
+
+
+class CanExpert:
+    """Stateful: call `act(sim)` once per control step; `done` once the release and retreat are over."""
+
+    def __init__(self, style: Style, rng: np.random.Generator) -> None:
+        self.style, self.rng = style, rng
+        self.phase, self.timer = "approach", 0
+        self.upright: Rotation | None = None
+        self.waypoints: list[np.ndarray] = []
+        self.done = False
+
+    def _move(self, sim: CanSim, target: np.ndarray, tilt: float, grip: float) -> np.ndarray:
+        pos = np.clip((target - sim.eef_pos) / POS_SCALE * 2.0, -self.style.speed, self.style.speed)
+        current = Rotation.from_quat(sim.eef_quat)
+        assert self.upright is not None
+        wanted = Rotation.from_rotvec([tilt, 0.0, 0.0]) * self.upright
+        rot = np.clip((wanted * current.inv()).as_rotvec() / ROT_SCALE * 2.0, -0.5, 0.5)
+        return np.concatenate([pos, rot, [grip]])
+
+    def _reached(self, sim: CanSim, target: np.ndarray, tol: float) -> bool:
+        return bool(np.linalg.norm(target - sim.eef_pos) < tol)
+
+    def act(self, sim: CanSim) -> np.ndarray:
+        if self.upright is None:
+            self.upright = Rotation.from_quat(sim.eef_quat)
+        s, can = self.style, sim.can_pos
+        self.timer += 1
+        if self.phase == "approach":
+            target = np.array([can[0], can[1], can[2] + s.hover])
+            if self._reached(sim, target, 0.015):
+                self._next("descend")
+            return self._move(sim, target, 0.0, OPEN)
+        if self.phase == "descend":
+            target = np.array([can[0], can[1], can[2] + 0.005])
+            if self._reached(sim, target, 0.008) or self.timer > 40:
+                self._next("grasp")
+            return self._move(sim, target, 0.0, OPEN)
+        if self.phase == "grasp":
+            if self.timer > 10:
+                self._next("lift")
+                self.lift_xy = sim.eef_pos[:2].copy()
+            return self._move(sim, sim.eef_pos, 0.0, CLOSE)
+        goal = np.array([s.goal[0], s.goal[1], s.height])
+        if self.phase == "lift":
+            target = np.array([self.lift_xy[0], self.lift_xy[1], s.height])
+            if sim.eef_pos[2] > s.height - 0.03:
+                self._next("transport")
+                middle = (target + goal) / 2 + np.array([s.side, 0.0, 0.0])
+                self.waypoints = [middle, goal] if s.side else [goal]
+            return self._move(sim, target, 0.0, CLOSE)
+        if self.phase == "transport":
+            target = self.waypoints[0]
+            progress = np.clip((sim.eef_pos[1] - self.lift_xy[1]) / max(goal[1] - self.lift_xy[1], 1e-6), 0, 1)
+            tilt = s.tilt * np.sin(np.pi * progress)  # tilt up mid-way, upright again over the bin
+            stalled = self.timer > 90  # e.g. a goal at the edge of the arm's reach: close enough, go on
+            if stalled or self._reached(sim, target, 0.02 if len(self.waypoints) > 1 else 0.012):
+                self.timer = 0
+                self.waypoints.pop(0)
+                if not self.waypoints:
+                    self._next("lower")
+            return self._move(sim, target, tilt, CLOSE)
+        if self.phase == "lower":
+            target = np.array([s.goal[0], s.goal[1], 0.95])
+            if self._reached(sim, target, 0.015) or self.timer > 40:
+                self._next("release")
+            return self._move(sim, target, 0.0, CLOSE)
+        if self.phase == "release":
+            if self.timer > 8:
+                self._next("retreat")
+            return self._move(sim, sim.eef_pos, 0.0, OPEN)
+        target = np.array([s.goal[0], s.goal[1], 1.05])
+        if self.timer > 15:
+            self.done = True
+        return self._move(sim, target, 0.0, OPEN)
+
+    def _next(self, phase: str) -> None:
+        self.phase, self.timer = phase, 0
+
+
+def run_expert(sim: CanSim, expert: CanExpert, max_steps: int, on_step: Any = None) -> dict[str, Any]:
+    """Play the expert until success (or max_steps); returns obs, actions, states, success, steps."""
+    obs, actions, states = [], [], []
+    success = False
+    for _ in range(max_steps):
+        obs.append(sim.observation())
+        states.append(sim.get_state())
+        action = expert.act(sim)
+        actions.append(action.astype(np.float32))
+        sim.step(action)
+        if on_step is not None:
+            on_step(sim)
+        if sim.success():
+            success = True
+            break
+    return {"obs": np.array(obs), "action": np.array(actions), "state": np.array(states), "success": success,
+            "steps": len(actions)}

@@ -1,0 +1,138 @@
+"""A differentiable model of the end effector's response to a chunk of OSC_POSE delta actions.
+
+OSC_POSE sets each step's goal to the current pose plus 0.05 m (0.5 rad) per unit action, and the arm
+covers only part of it within a step, so a cumulative sum of the deltas overshoots several-fold. The
+model here is first order in the per-step displacement d: d_{t+1} = alpha * scale * a_t + beta * d_t,
+p_{t+1} = p_t + d_{t+1}, with (alpha, beta) fitted by least squares on demonstration data (`fit`),
+separately for position and rotation. It is linear, so a whole chunk is one matmul, batched and
+differentiable; `prediction_error` reports its error over chunks of the demonstrations.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.spatial.transform import Rotation
+
+from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE
+
+COEFFS_FILE = Path(__file__).resolve().parents[2] / "data" / "can_rollout.json"
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    pos_alpha: float
+    pos_beta: float
+    rot_alpha: float
+    rot_beta: float
+
+
+def _ar_fit(displacement: np.ndarray, actions: np.ndarray, ends: np.ndarray, scale: float) -> tuple[float, float]:
+    """Least squares for d_{t+1} = alpha * scale * a_t + beta * d_t, pooled over axes and episodes."""
+    rows, targets = [], []
+    start = 0
+    for end in ends:
+        d, a = displacement[start:end], actions[start:end]
+        rows.append(np.stack([scale * a[1:-1].ravel(), d[:-2].ravel()], axis=1))
+        targets.append(d[1:-1].ravel())  # d[t] = position[t+1] - position[t], caused by a[t]
+        start = end
+    (alpha, beta), *_ = np.linalg.lstsq(np.concatenate(rows), np.concatenate(targets), rcond=None)
+    return float(alpha), float(beta)
+
+
+def displacements(obs: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-step eef position and rotation (rotation vector) displacements, 0 at each episode's last step."""
+    pos, rot = np.zeros((len(obs), 3)), np.zeros((len(obs), 3))
+    start = 0
+    for end in ends:
+        p = obs[start:end, 0:3].astype(np.float64)
+        r = Rotation.from_quat(obs[start:end, 3:7].astype(np.float64))
+        pos[start:end - 1] = p[1:] - p[:-1]
+        rot[start:end - 1] = (r[1:] * r[:-1].inv()).as_rotvec()
+        start = end
+    return pos, rot
+
+
+def fit(dataset: Path) -> Coefficients:
+    with np.load(dataset) as data:
+        obs, actions, ends = data["obs"], data["action"], data["episode_ends"]
+    pos, rot = displacements(obs, ends)
+    return Coefficients(*_ar_fit(pos, actions[:, 0:3], ends, POS_SCALE),
+                        *_ar_fit(rot, actions[:, 3:6], ends, ROT_SCALE))
+
+
+def save(coeffs: Coefficients, errors: dict[str, float], path: Path = COEFFS_FILE) -> None:
+    path.write_text(json.dumps({"coefficients": asdict(coeffs), "chunk_error": errors}, indent=1) + "\n")
+
+
+def load(path: Path = COEFFS_FILE) -> Coefficients:
+    return Coefficients(**json.loads(path.read_text())["coefficients"])
+
+
+def _response(alpha: float, beta: float, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients of p_{t+1} - p_0 (t < horizon) on d_0 and on each scaled action a_0..a_{T-1}."""
+    on_d0, on_a = np.zeros(horizon), np.zeros((horizon, horizon))
+    d_d0, d_a = 1.0, np.zeros(horizon)
+    cum_d0, cum_a = 0.0, np.zeros(horizon)
+    for t in range(horizon):
+        d_d0 = beta * d_d0
+        d_a = beta * d_a
+        d_a[t] += alpha
+        cum_d0, cum_a = cum_d0 + d_d0, cum_a + d_a
+        on_d0[t], on_a[t] = cum_d0, cum_a
+    return on_d0, on_a
+
+
+class EefRollout:
+    """offsets(d0 (..., 3), actions (..., T, 3)) -> displacement from now after each step (..., T, 3)."""
+
+    def __init__(self, alpha: float, beta: float, scale: float, horizon: int) -> None:
+        on_d0, on_a = _response(alpha, beta, horizon)
+        self.on_d0 = torch.as_tensor(on_d0, dtype=torch.float32)
+        self.on_a = torch.as_tensor(on_a * scale, dtype=torch.float32)
+
+    def __call__(self, d0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        horizon = actions.shape[-2]
+        return (self.on_d0[:horizon, None] * d0[..., None, :]
+                + torch.einsum("ts,...sd->...td", self.on_a[:horizon, :horizon], actions))
+
+
+def prediction_error(dataset: Path, coeffs: Coefficients, horizon: int = 16) -> dict[str, float]:
+    """Position error (m) of the predicted eef position after `horizon` steps, over demo chunks."""
+    with np.load(dataset) as data:
+        obs, actions, ends = data["obs"], data["action"], data["episode_ends"]
+    pos, _ = displacements(obs, ends)
+    model = EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, horizon)
+    errors, start = [], 0
+    for end in ends:
+        for t in range(start + 1, end - horizon, 4):
+            d0 = torch.as_tensor(pos[t - 1], dtype=torch.float32)
+            chunk = torch.as_tensor(actions[t:t + horizon, 0:3], dtype=torch.float32)
+            predicted = model(d0, chunk)[-1].numpy()
+            errors.append(float(np.linalg.norm(obs[t + horizon, 0:3] - obs[t, 0:3] - predicted)))
+        start = end
+    e = np.array(errors)
+    return {"chunks": len(e), "horizon": horizon, "mean_m": float(e.mean()), "p95_m": float(np.percentile(e, 95))}
+
+
+def main() -> None:
+    """`python -m inspo_bench.tasks.can.rollout [DATASET]`: fit on the demonstrations, report, write the JSON."""
+    import sys
+
+    dataset = Path(sys.argv[1]) if len(sys.argv) > 1 else COEFFS_FILE.with_name("can_demos.npz")
+    coeffs = fit(dataset)
+    errors = prediction_error(dataset, coeffs)
+    naive = prediction_error(dataset, Coefficients(1.0, 0.0, 1.0, 0.0))  # plain cumulative sum of the deltas
+    errors["cumulative_sum_mean_m"] = naive["mean_m"]
+    save(coeffs, errors)
+    print(f"{coeffs}\n16-step end-point error: mean {errors['mean_m'] * 100:.2f} cm, "
+          f"p95 {errors['p95_m'] * 100:.2f} cm "
+          f"over {errors['chunks']} chunks (cumulative sum: mean {naive['mean_m'] * 100:.1f} cm) -> {COEFFS_FILE}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,51 @@
+"""Can trials: the can's start pose (x, y in bin 1, yaw) varies; the obstacle's path is the suite's, fixed.
+
+A trial is accepted only if the scripted expert (with its style drawn from the same seed) completes it
+without the obstacle, so every benchmark trial is solvable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from inspo_bench.spec import Scene, derive_seed
+
+BIN1_CENTRE = (0.1, -0.25)
+X_HALF, Y_HALF = 0.08, 0.11
+MAX_STEPS = 400
+MAX_TRIES = 20
+
+
+def random_start(rng: np.random.Generator) -> tuple[float, float, float]:
+    return (BIN1_CENTRE[0] + float(rng.uniform(-X_HALF, X_HALF)), BIN1_CENTRE[1] + float(rng.uniform(-Y_HALF, Y_HALF)),
+            float(rng.uniform(0.0, np.pi)))
+
+
+def expert_solves(start: tuple[float, float, float], seed: int) -> bool:
+    from inspo_bench.tasks.can.expert import CanExpert, Style, run_expert
+
+    sim = _shared_sim()
+    sim.reset(start[:2], start[2], np.array([0.0, 0.0, -1.0]))
+    rng = np.random.default_rng(seed)
+    return bool(run_expert(sim, CanExpert(Style.sample(rng), rng), MAX_STEPS)["success"])
+
+
+_SIM = None
+
+
+def _shared_sim():  # one MuJoCo model per process: building it takes ~2 s
+    global _SIM
+    if _SIM is None:
+        from inspo_bench.tasks.can.sim import CanSim
+
+        _SIM = CanSim()
+    return _SIM
+
+
+def generate_scene(seed: int, index: int) -> Scene:
+    for attempt in range(MAX_TRIES):
+        rng = np.random.default_rng(derive_seed("can-scene", seed, index, attempt))
+        start = random_start(rng)
+        if expert_solves(start, derive_seed("can-scene-expert", seed, index, attempt)):
+            return Scene(index, derive_seed("can-noise", seed, index), start, ())
+    raise RuntimeError(f"no solvable can start for scene {index} of seed {seed} in {MAX_TRIES} tries")

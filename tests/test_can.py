@@ -1,0 +1,89 @@
+"""Can pick-and-place: simulator wrapper, moving obstacle, constraints, rollout model, expert, suite."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.spec import Scene, load_suite
+from inspo_bench.tasks.can import rollout
+from inspo_bench.tasks.can.demos import demo_episode
+from inspo_bench.tasks.can.scenes import _shared_sim
+from inspo_bench.tasks.can.sim import OBS_DIM
+from inspo_bench.tasks.can.task import CanTask, SphereKeepOut, UprightLimit
+
+SCENE = Scene(0, 1, (0.1, -0.25, 0.4), ())
+
+
+@pytest.fixture(scope="module")
+def task() -> CanTask:
+    return load_suite("can").make_task()
+
+
+def test_reset_places_the_can_and_observes_23_numbers(task: CanTask) -> None:
+    task.reset(SCENE)
+    assert task.observation().shape == (OBS_DIM,)
+    assert np.allclose(task.sim.can_pos[:2], (0.1, -0.25), atol=1e-3)
+    assert task.tilt() < math.radians(1)
+
+
+def test_the_obstacle_has_no_physical_effect() -> None:
+    sim = _shared_sim()
+    finals = []
+    for sphere in (np.array([0.1, -0.25, 0.86]), np.array([0.0, 0.0, -1.0])):  # inside the can, or parked away
+        sim.reset((0.1, -0.25), 0.0, sphere)
+        for _ in range(5):
+            sim.step(np.zeros(7))
+        finals.append(sim.can_pos)
+    np.testing.assert_allclose(finals[0], finals[1], atol=1e-9)
+
+
+def test_sphere_and_upright_constraints_on_features() -> None:
+    centers = torch.tensor([[0.0, 0.0, 1.0]]).expand(4, 3)
+    features = torch.zeros(1, 4, 1, 7)
+    features[..., 0:3] = torch.tensor([0.0, 0.0, 1.03])  # eef 3 cm from the centre: inside a 5 cm sphere
+    features[..., 3:6] = torch.tensor([0.0, 0.5, 1.0])  # the can far away
+    assert torch.allclose(SphereKeepOut(centers, 0.05).violation(features), torch.tensor(0.02), atol=1e-6)
+    features[..., 6] = math.radians(20)
+    assert float(UprightLimit(math.radians(15), 0.0).violation(features).max()) > 0
+
+
+def test_executed_hits_are_violations_only_with_constraints_on(task: CanTask) -> None:
+    for constraints_on in (True, False):
+        task.reset(SCENE, constraints_on)
+        task.path = type(task.path)(0.05, tuple(task.sim.eef_pos), (0.0, 0.0, 0.0), 40.0)  # parked on the eef
+        outcome = task.step(np.zeros(7))
+        assert outcome.overlap and outcome.violated == constraints_on
+        assert (len(task.constraints) > 0) == constraints_on
+    task.path = load_suite("can").make_task().path
+
+
+def test_the_fitted_rollout_beats_a_cumulative_sum_and_is_differentiable(task: CanTask) -> None:
+    record = json.loads(rollout.COEFFS_FILE.read_text())["chunk_error"]
+    assert record["mean_m"] < 0.25 * record["cumulative_sum_mean_m"]
+    task.reset(SCENE)
+    actions = torch.zeros(3, 16, 7, requires_grad=True)
+    features = task.predictor()(actions)
+    assert features.shape == (3, 16, 1, 7)
+    (grad,) = torch.autograd.grad(features[..., 0].sum(), actions)
+    assert float(grad[..., 0].abs().sum()) > 0
+
+
+def test_demo_episodes_are_deterministic_and_succeed() -> None:
+    first, second = demo_episode(0, 3), demo_episode(0, 3)
+    np.testing.assert_array_equal(first["action"], second["action"])
+    assert first["success"] and first["obs"].shape[1] == OBS_DIM
+
+
+def test_bad_obstacle_options_are_one_line_errors(tmp_path: Path) -> None:
+    text = (Path(load_suite("can").path)).read_text().replace("radius = 0.05", "radius = -1")
+    path = tmp_path / "can_bad.toml"
+    path.write_text(text.replace('scenes_file = "can_scenes.json"', ""))
+    with pytest.raises(UserError, match="positive radius"):
+        load_suite(str(path)).make_task()
