@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench latency paper-pusht nominal-can can-data nominal-pusht policies scenes demos clean
+.PHONY: install test test-all lint bench latency paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -90,4 +90,16 @@ nominal-can: install
 	for p in drifting diffusion; do \
 	  $(BENCH) run --suite can --steerer none --policy $$p --workers 2 --nominal && \
 	  $(BENCH) run --suite can --steerer none --policy $$p --workers 2 || exit 1; done
+	$(BENCH) table --suite can --out results/can_table.md
+
+# The state column of Table II: every method on the 50 Can trials (most important first; ~1 h here).
+paper-can: install
+	$(BENCH) run --suite can --steerer none --policy drifting --workers 2 --nominal
+	$(BENCH) run --suite can --steerer none --policy drifting --workers 2
+	$(BENCH) run --suite can --steerer inspo --np 32 --workers 2
+	$(BENCH) run --suite can --steerer best_of_n --workers 2
+	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2 --nominal
+	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2
+	$(BENCH) run --suite can --steerer projection --workers 2
+	$(BENCH) run --suite can --steerer guided --nfe 10,100 --workers 2
 	$(BENCH) table --suite can --out results/can_table.md
