@@ -71,7 +71,7 @@ def _play(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, s
         ctx = PlanContext(policy=policy, obs=torch.as_tensor(np.stack(history), dtype=torch.float32),
                           predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
                           execute=hz.execute, generator=generator,
-                          bounds=(task.action_low, task.action_high))
+                          bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit)
         tic = time.perf_counter()
         plan = steerer.plan(ctx)
         result.plan_s.append(time.perf_counter() - tic)

@@ -77,6 +77,9 @@ class SuiteSpec:
     scenes_file: Path | None = field(default=None)
     policies: dict[str, str] = field(default_factory=dict)  # policy name -> shipped checkpoint file
     options: dict[str, Any] = field(default_factory=dict)  # task constructor keywords ([options])
+    # What one unit of constraint violation is in the task's own length unit (Push-T: 1 px; Can: 2 mm), so
+    # that hinge weights such as --lambda-c mean the same on every task.
+    violation_unit: float = 1.0
 
     def semantic(self) -> dict[str, Any]:
         """What identifies the suite's episodes (the file path does not)."""
@@ -84,6 +87,8 @@ class SuiteSpec:
                     "max_steps": self.max_steps, "plan_margin": self.plan_margin}
         if self.options:  # only when present, so suites without options keep their run hashes
             semantic["options"] = self.options
+        if self.violation_unit != 1.0:
+            semantic["violation_unit"] = self.violation_unit
         return semantic
 
     def make_task(self) -> Any:
@@ -103,6 +108,7 @@ SUITE_SCHEMA: dict[str, tuple[Any, bool]] = {
     "name": (str, True), "task": (str, True), "obs": (str, True), "description": (str, False),
     "max_steps": (int, True), "scene_seed": (int, True), "n_scenes": (int, True), "plan_margin": (float, True),
     "scenes_file": (str, False), "horizons": (HORIZONS_SCHEMA, True), "policies": (dict, False),
+    "violation_unit": (float, False),
     "options": (dict, False),  # task-specific settings, passed to the task's constructor (which checks them)
 }
 
@@ -169,9 +175,12 @@ def load_suite(name_or_path: str) -> SuiteSpec:
         scenes_file=(path.parent / data["scenes_file"]) if data.get("scenes_file") else None,
         policies=_policies(data.get("policies", {}), where),
         options=data.get("options", {}),
+        violation_unit=data.get("violation_unit", 1.0),
     )
     if suite.max_steps < 1 or suite.n_scenes < 1:
         raise UserError(f"{where}: 'max_steps' and 'n_scenes' must be positive")
+    if not math.isfinite(suite.violation_unit) or suite.violation_unit <= 0:
+        raise UserError(f"{where}: 'violation_unit' must be a finite number > 0, got {suite.violation_unit}")
     if not math.isfinite(suite.plan_margin) or suite.plan_margin < 0:
         raise UserError(f"{where}: 'plan_margin' must be a finite number >= 0, got {suite.plan_margin}")
     return suite

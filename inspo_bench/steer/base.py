@@ -25,6 +25,7 @@ class PlanContext:
     execute: int  # T_e, the actions that will actually run
     generator: torch.Generator  # the episode's noise stream (seeded from the scene)
     bounds: tuple[float, float] = (-np.inf, np.inf)  # box limits of every action coordinate
+    violation_unit: float = 1.0  # the suite's unit of violation (cost weights are per unit)
 
 
 @dataclass

@@ -42,7 +42,7 @@ def chunk_cost(ctx: PlanContext, actions: torch.Tensor, weight: float) -> ChunkC
         constraint, exec_violation = zeros, zeros - 1.0
     else:
         points = ctx.predict(actions)  # (B, T, S, 2)
-        violation = total_violation(ctx.constraints, points, margin=ctx.margin)  # (B, T, S)
+        violation = total_violation(ctx.constraints, points, margin=ctx.margin) / ctx.violation_unit  # (B, T, S)
         constraint = torch.relu(weight * violation).flatten(1).sum(-1)
         exec_violation = violation[:, : ctx.execute].flatten(1).max(-1).values
     inf = torch.full_like(constraint, torch.inf)

@@ -71,6 +71,9 @@ class SphereKeepOut:
         return self.radius + margin - torch.minimum(eef, can)
 
 
+CAN_HALF_HEIGHT = 0.06  # m: turns an excess tilt into how far the can's top leans out (metres, like distances)
+
+
 @dataclass(frozen=True)
 class UprightLimit:
     """The predicted tilt (radians) must stay below the bound; only while the can is carried."""
@@ -80,7 +83,7 @@ class UprightLimit:
 
     def violation(self, features: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         del margin  # distances' margin is in metres; the angular one is the suite's own
-        return features[..., 6] - self.max_tilt + self.margin
+        return (features[..., 6] - self.max_tilt + self.margin) * CAN_HALF_HEIGHT
 
 
 class CanTask:
