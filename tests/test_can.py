@@ -87,3 +87,23 @@ def test_bad_obstacle_options_are_one_line_errors(tmp_path: Path) -> None:
     path.write_text(text.replace('scenes_file = "can_scenes.json"', ""))
     with pytest.raises(UserError, match="positive radius"):
         load_suite(str(path)).make_task()
+
+
+def test_violation_unit_must_be_positive_and_scales_the_cost(tmp_path: Path) -> None:
+    text = (Path(load_suite("can").path)).read_text().replace("violation_unit = 0.002", "violation_unit = 0")
+    path = tmp_path / "can_zero.toml"
+    path.write_text(text.replace('scenes_file = "can_scenes.json"', ""))
+    with pytest.raises(UserError, match="'violation_unit' must be a finite number > 0"):
+        load_suite(str(path))
+    assert load_suite("can").semantic()["violation_unit"] == 0.002
+    assert "violation_unit" not in load_suite("pusht").semantic()  # Push-T's run hashes are unchanged
+
+
+def test_a_trial_starts_the_same_whatever_was_played_before(task: CanTask) -> None:
+    task.reset(SCENE)
+    first = task.observation()
+    task.reset(Scene(1, 2, (0.05, -0.2, 1.0), ()))
+    for _ in range(30):  # leave the arm, the gripper state and robosuite's observation cache elsewhere
+        task.step(np.array([0.5, 0.3, -0.4, 0.2, 0.0, 0.1, 0.7]))
+    task.reset(SCENE)
+    np.testing.assert_array_equal(task.observation(), first)

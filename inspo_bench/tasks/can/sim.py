@@ -69,6 +69,7 @@ class CanSim:
         _limit_blas_threads()
         self.env = _make_env()
         self.env.reset()
+        self._initial_state = self.env.sim.get_state().flatten()
         self._mocap = self.env.sim.model.body_mocapid[self.env.sim.model.body_name2id("obstacle")]
         self._can_body = self.env.obj_body_id["Can"]
         self._can_joint = self.env.objects[self.env.object_id].joints[0]
@@ -76,6 +77,7 @@ class CanSim:
 
     def reset(self, can_xy: tuple[float, float], can_yaw: float, obstacle_pos: np.ndarray) -> None:
         self.obs = self.env.reset()
+        self._forget_previous_episode()
         qpos = self.env.sim.data.get_joint_qpos(self._can_joint).copy()
         half = can_yaw / 2
         qpos[:2] = can_xy
@@ -84,7 +86,28 @@ class CanSim:
         self.env.sim.data.set_joint_qvel(self._can_joint, np.zeros(6))
         self.move_obstacle(obstacle_pos)
         self.env.sim.forward()
+        # robosuite's observables share a cache (e.g. the eef pose the can-to-eef terms are computed from):
+        # clear it, or the first observation mixes in the previous episode's final state.
+        self.env._obs_cache = {}
         self.obs = self.env._get_observations(force_update=True)
+
+    def _forget_previous_episode(self) -> None:
+        """A soft reset keeps state of the previous episode (the gripper integrates its commands in
+        current_action; MuJoCo warm-starts its solver): restore the first reset's simulator state, clear
+        the warm start, re-anchor the controllers and open the gripper, so a trial never depends on
+        which trial the worker played before it."""
+        sim = self.env.sim
+        sim.set_state_from_flattened(self._initial_state)
+        sim.data.qacc_warmstart[:] = 0.0
+        sim.forward()
+        robot = self.env.robots[0]
+        for part in robot.composite_controller.part_controllers.values():
+            part.update(force=True)
+            part.reset_goal()
+        for gripper in robot.gripper.values():
+            gripper.current_action = np.zeros_like(gripper.current_action)
+            for _ in range(20):
+                gripper.format_action(np.array([-1.0]))
 
     def move_obstacle(self, pos: np.ndarray) -> None:
         self.env.sim.data.mocap_pos[self._mocap] = pos
