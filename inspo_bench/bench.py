@@ -40,6 +40,9 @@ class Method:
     policy: str | None = None
     nfe: int | None = None
 
+    def recipe(self, suite_path: str) -> Recipe:
+        return Recipe(suite_path, self.steerer, self.params, self.policy, False, self.nfe)
+
 
 def default_methods(np_: int) -> list[Method]:
     """The paper's Table I rows, each at its documented default setting."""
@@ -134,7 +137,7 @@ class MethodRun:
     """One method's worker and the timings of all its replayed calls."""
 
     def __init__(self, suite_path: str, method: Method) -> None:
-        self.worker = Worker(Recipe(suite_path, method.steerer, method.params, method.policy, False, method.nfe))
+        self.worker = Worker(method.recipe(suite_path))
         self.timing = Timing(method.label, [], [])
 
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
@@ -223,7 +226,7 @@ class Throughput:
 
 def throughput(suite_path: str, method: Method, scenes: list[Scene], workers: int) -> Throughput:
     """Episodes per minute with `workers` processes of one torch thread each, as `run --workers` plays them."""
-    recipe = Recipe(suite_path, method.steerer, method.params, method.policy, False, method.nfe)
+    recipe = method.recipe(suite_path)
     results = list(imap_unordered(play_in_worker, scenes, workers, init_worker, (recipe, EPISODE_THREADS)))
     failed = [r for r in results if r.status != "done"]
     if failed:

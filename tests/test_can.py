@@ -14,7 +14,7 @@ from inspo_bench.errors import UserError
 from inspo_bench.spec import Scene, load_suite
 from inspo_bench.tasks.can import rollout
 from inspo_bench.tasks.can.demos import demo_episode
-from inspo_bench.tasks.can.scenes import _shared_sim
+from inspo_bench.tasks.can.scenes import shared_sim
 from inspo_bench.tasks.can.sim import OBS_DIM
 from inspo_bench.tasks.can.task import CanTask, SphereKeepOut, UprightLimit
 
@@ -34,7 +34,7 @@ def test_reset_places_the_can_and_observes_23_numbers(task: CanTask) -> None:
 
 
 def test_the_obstacle_has_no_physical_effect() -> None:
-    sim = _shared_sim()
+    sim = shared_sim()
     finals = []
     for sphere in (np.array([0.1, -0.25, 0.86]), np.array([0.0, 0.0, -1.0])):  # inside the can, or parked away
         sim.reset((0.1, -0.25), 0.0, sphere)

@@ -9,14 +9,14 @@ import numpy as np
 
 from inspo_bench.spec import derive_seed
 from inspo_bench.tasks.can.expert import CanExpert, Style, run_expert
-from inspo_bench.tasks.can.scenes import MAX_STEPS, _shared_sim, random_start
+from inspo_bench.tasks.can.scenes import MAX_STEPS, random_start, shared_sim
 
 NO_OBSTACLE = np.array([0.0, 0.0, -1.0])  # demonstrations are nominal: the sphere is parked under the floor
 
 
 def demo_episode(seed: int, index: int) -> dict[str, Any]:
     start = random_start(np.random.default_rng(derive_seed("can-demo-start", seed, index)))
-    sim = _shared_sim()
+    sim = shared_sim()
     sim.reset(start[:2], start[2], NO_OBSTACLE)
     rng = np.random.default_rng(derive_seed("can-demo-expert", seed, index))
     style = Style.sample(rng)

@@ -44,15 +44,20 @@ def _ar_fit(displacement: np.ndarray, actions: np.ndarray, ends: np.ndarray, sca
     return float(alpha), float(beta)
 
 
+def rotation_steps(before_xyzw: np.ndarray, after_xyzw: np.ndarray) -> np.ndarray:
+    """Rotation vectors (world frame) taking each `before` orientation to its `after` one."""
+    return (Rotation.from_quat(after_xyzw) * Rotation.from_quat(before_xyzw).inv()).as_rotvec()
+
+
 def displacements(obs: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-step eef position and rotation (rotation vector) displacements, 0 at each episode's last step."""
     pos, rot = np.zeros((len(obs), 3)), np.zeros((len(obs), 3))
     start = 0
     for end in ends:
         p = obs[start:end, 0:3].astype(np.float64)
-        r = Rotation.from_quat(obs[start:end, 3:7].astype(np.float64))
+        q = obs[start:end, 3:7].astype(np.float64)
         pos[start:end - 1] = p[1:] - p[:-1]
-        rot[start:end - 1] = (r[1:] * r[:-1].inv()).as_rotvec()
+        rot[start:end - 1] = rotation_steps(q[:-1], q[1:])
         start = end
     return pos, rot
 

@@ -24,7 +24,7 @@ def random_start(rng: np.random.Generator) -> tuple[float, float, float]:
 def expert_solves(start: tuple[float, float, float], seed: int) -> bool:
     from inspo_bench.tasks.can.expert import CanExpert, Style, run_expert
 
-    sim = _shared_sim()
+    sim = shared_sim()
     sim.reset(start[:2], start[2], np.array([0.0, 0.0, -1.0]))
     rng = np.random.default_rng(seed)
     return bool(run_expert(sim, CanExpert(Style.sample(rng), rng), MAX_STEPS)["success"])
@@ -33,7 +33,7 @@ def expert_solves(start: tuple[float, float, float], seed: int) -> bool:
 _SIM = None
 
 
-def _shared_sim():  # one MuJoCo model per process: building it takes ~2 s
+def shared_sim():  # one MuJoCo model per process: building it takes ~2 s
     global _SIM
     if _SIM is None:
         from inspo_bench.tasks.can.sim import CanSim

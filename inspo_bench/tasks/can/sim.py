@@ -138,12 +138,6 @@ class CanSim:
         """The can's symmetry axis in the world (its body z axis)."""
         return np.array(self.env.sim.data.body_xmat[self._can_body].reshape(3, 3)[:, 2], dtype=np.float64)
 
-    @property
-    def gripper_closed(self) -> float:
-        """Finger opening (m): ~0.04 open, ~0.0 closed on nothing."""
-        q = self.obs["robot0_gripper_qpos"]
-        return float(q[0] - q[1])
-
     def grasped(self) -> bool:
         env = self.env
         return bool(env._check_grasp(gripper=env.robots[0].gripper, object_geoms=env.objects[env.object_id]))

@@ -172,7 +172,5 @@ class CanTask:
                            overlap=overlap)
 
     def _remember_motion(self, before_pos: np.ndarray, before_quat: np.ndarray) -> None:
-        from scipy.spatial.transform import Rotation
-
         self.last_pos = self.sim.eef_pos - before_pos
-        self.last_rot = (Rotation.from_quat(self.sim.eef_quat) * Rotation.from_quat(before_quat).inv()).as_rotvec()
+        self.last_rot = rollout.rotation_steps(before_quat, self.sim.eef_quat)
