@@ -15,6 +15,7 @@ from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
 from inspo_bench.steer.base import PlanContext, Steerer
 from inspo_bench.steer.cost import NonFiniteActions
+from inspo_bench.tasks.base import Task
 
 
 @dataclass
@@ -44,7 +45,7 @@ class EpisodeResult:
         return self.task_success and not self.violated
 
 
-def play_episode(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
+def play_episode(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
                  nominal: bool = False) -> EpisodeResult:
     """Play one scene to success or the step limit; an exception becomes a 'failed' result."""
     start = time.perf_counter()
@@ -58,7 +59,7 @@ def play_episode(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: S
     return result
 
 
-def _play(task: Any, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
+def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
           nominal: bool, result: EpisodeResult) -> None:
     hz = suite.horizons
     task.reset(scene, constraints_on=not nominal)

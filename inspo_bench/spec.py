@@ -11,12 +11,15 @@ import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import tomllib
 
 from inspo_bench.constraints import Region, region_from_dict
 from inspo_bench.errors import UserError
+
+if TYPE_CHECKING:
+    from inspo_bench.tasks.base import Task
 
 SUITES_DIR = Path(__file__).resolve().parent.parent / "suites"
 
@@ -91,7 +94,7 @@ class SuiteSpec:
             semantic["violation_unit"] = self.violation_unit
         return semantic
 
-    def make_task(self) -> Any:
+    def make_task(self) -> Task:
         """The suite's task object (one simulator), built from its [options]."""
         from inspo_bench import registry
 

@@ -22,9 +22,9 @@ import torch
 
 from inspo_bench.errors import UserError
 from inspo_bench.spec import Scene
+from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.can import rollout
 from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE, CanSim
-from inspo_bench.tasks.pusht.task import StepOutcome
 
 OBS_KINDS = ("state",)
 LIFTED_Z = 0.88  # can centre height above which a grasped can counts as carried

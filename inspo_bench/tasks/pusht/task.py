@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -11,19 +10,12 @@ import torch
 from inspo_bench.constraints import KeepOut, total_violation
 from inspo_bench.errors import UserError
 from inspo_bench.spec import Scene
+from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.pusht import geometry
 from inspo_bench.tasks.pusht.rollout import AgentRollout
 from inspo_bench.tasks.pusht.sim import PushTSim
 
 OBS_KINDS = ("state", "image")
-
-
-@dataclass(frozen=True)
-class StepOutcome:
-    task_score: float  # this step's score, 0-100
-    success: bool
-    violated: bool  # the true agent disc overlapped a region at some substep
-    overlap: bool  # same test, made even when constraints are off (nominal runs)
 
 
 def keep_out_for(scene: Scene) -> list[KeepOut]:
