@@ -178,7 +178,7 @@ def run(
     kmax: Annotated[str | None, typer.Option("--kmax", help="INSPO maximum iterations.")] = None,
     eta: Annotated[str | None, typer.Option("--eta", help="INSPO step size.")] = None,
     lambda_reg: Annotated[str | None, typer.Option("--lambda-reg", help="Noise regularizer weight.")] = None,
-    lambda_c: Annotated[str | None, typer.Option("--lambda-c", help="Constraint hinge weight (per px).")] = None,
+    lambda_c: Annotated[str | None, typer.Option("--lambda-c", help="Hinge weight per violation unit.")] = None,
     fallback: Annotated[str | None, typer.Option("--fallback", help="INSPO when nothing is feasible.")] = None,
     n: Annotated[str | None, typer.Option("--n", help="Best-of-N samples.")] = None,
     w: Annotated[str | None, typer.Option("--w", help="Guidance strength.")] = None,
