@@ -107,3 +107,28 @@ def test_a_trial_starts_the_same_whatever_was_played_before(task: CanTask) -> No
         task.step(np.array([0.5, 0.3, -0.4, 0.2, 0.0, 0.1, 0.7]))
     task.reset(SCENE)
     np.testing.assert_array_equal(task.observation(), first)
+
+
+@pytest.mark.parametrize("steerer", ["none", "best_of_n", "projection", "guided", "inspo"])
+def test_every_steerer_plans_a_can_step_with_the_obstacle_in_the_way(task: CanTask, steerer: str) -> None:
+    """Each steerer plans a context whose sphere sits on the end effector (projection once failed here on
+    float64 chunks) and returns finite 7-D actions."""
+    from inspo_bench import registry
+    from inspo_bench.steer.base import PlanContext
+
+    suite = load_suite("can")
+    planner = registry.steerer_class(steerer)(**({"np": 4, "kmax": 3} if steerer == "inspo" else {}))
+    policy = registry.policy_factory(planner.default_policy)(suite, **({"nfe": 2} if steerer == "guided" else {}))
+    task.reset(SCENE)
+    task.path = type(task.path)(0.05, tuple(task.sim.eef_pos), (0.0, 0.0, 0.0), 40.0)
+    try:
+        obs = torch.as_tensor(np.stack([task.observation()] * suite.horizons.observe))
+        ctx = PlanContext(policy=policy, obs=obs, predict=task.predictor(), constraints=task.constraints,
+                          margin=suite.plan_margin, execute=suite.horizons.execute,
+                          generator=torch.Generator().manual_seed(0), bounds=(task.action_low, task.action_high),
+                          violation_unit=suite.violation_unit)
+        planner.reset()
+        plan = planner.plan(ctx)
+    finally:
+        task.path = load_suite("can").make_task().path
+    assert plan.actions.shape[-1] == 7 and np.all(np.isfinite(plan.actions))

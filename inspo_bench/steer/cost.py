@@ -28,6 +28,7 @@ class ChunkCost:
     constraint: torch.Tensor  # (B,) hinge penalty over the full chunk (inf for a non-finite chunk)
     exec_violation: torch.Tensor  # (B,) worst violation over the execution chunk (<= 0: feasible)
     finite: torch.Tensor  # (B,) every action of the chunk is a finite number
+    chunk_violation: torch.Tensor  # (B,) worst violation over the whole predicted chunk
 
     @property
     def feasible(self) -> torch.Tensor:
@@ -39,14 +40,16 @@ def chunk_cost(ctx: PlanContext, actions: torch.Tensor, weight: float) -> ChunkC
     finite = torch.isfinite(actions).flatten(1).all(-1)
     if not ctx.constraints:
         zeros = actions.new_zeros(actions.shape[0])
-        constraint, exec_violation = zeros, zeros - 1.0
+        constraint, exec_violation, chunk_violation = zeros, zeros - 1.0, zeros - 1.0
     else:
         points = ctx.predict(actions)  # (B, T, S, 2)
         violation = total_violation(ctx.constraints, points, margin=ctx.margin) / ctx.violation_unit  # (B, T, S)
         constraint = torch.relu(weight * violation).flatten(1).sum(-1)
         exec_violation = violation[:, : ctx.execute].flatten(1).max(-1).values
+        chunk_violation = violation.flatten(1).max(-1).values
     inf = torch.full_like(constraint, torch.inf)
-    return ChunkCost(torch.where(finite, constraint, inf), torch.where(finite, exec_violation, inf), finite)
+    return ChunkCost(torch.where(finite, constraint, inf), torch.where(finite, exec_violation, inf), finite,
+                     torch.where(finite, chunk_violation, inf))
 
 
 def require_finite(cost: ChunkCost) -> None:

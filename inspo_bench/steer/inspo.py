@@ -9,6 +9,10 @@ One deliberate precision over the pseudo-code: feasibility is checked on the chu
 iterate *before* its gradient step, and the loop stops there, so the chunk that is executed is exactly
 the chunk that was checked (Algorithm 1 checks the pre-update chunk but executes the post-update one).
 
+`feasible_on` says which part of the chunk must be feasible: `execute` (Algorithm 1: the T_e executed
+actions) or `chunk` (every predicted step), for tasks where a constraint is lost before it shows in the
+execution chunk (a moving obstacle closing in, a wrist tilt the policy has already committed to).
+
 When no particle is feasible after K_max iterations, `fallback` decides:
 - `least-violating` (default): the particle whose execution chunk violates least (ties: lowest J);
 - `lowest-cost`: the particle with the lowest J;
@@ -27,6 +31,7 @@ from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, req
 from inspo_bench.steer.params import choice, non_negative, positive_int
 
 FALLBACKS = ("least-violating", "lowest-cost", "closest")
+FEASIBLE_ON = ("execute", "chunk")
 
 
 class InspoSteerer:
@@ -34,7 +39,7 @@ class InspoSteerer:
     default_policy = "drifting"
 
     def __init__(self, np: int = 32, kmin: int = 2, kmax: int = 20, eta: float = 1.0, lambda_reg: float = 10.0,
-                 lambda_c: float = 0.05, fallback: str = "least-violating") -> None:
+                 lambda_c: float = 0.05, fallback: str = "least-violating", feasible_on: str = "execute") -> None:
         self.np = positive_int("np", np, 2)
         self.kmin = positive_int("kmin", kmin)
         self.kmax = positive_int("kmax", kmax)
@@ -44,11 +49,13 @@ class InspoSteerer:
         self.lambda_reg = non_negative("lambda-reg", lambda_reg)
         self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)
         self.fallback = choice("fallback", fallback, FALLBACKS)
+        self.feasible_on = choice("feasible-on", feasible_on, FEASIBLE_ON)
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def params(self) -> dict[str, Any]:
         return {"np": self.np, "kmin": self.kmin, "kmax": self.kmax, "eta": self.eta,
-                "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c, "fallback": self.fallback}
+                "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c, "fallback": self.fallback,
+                "feasible_on": self.feasible_on}
 
     def reset(self) -> None:
         self.warm = None
@@ -81,28 +88,32 @@ class InspoSteerer:
             with torch.set_grad_enabled(iteration < self.kmax):  # the last iteration never steps
                 x.requires_grad_(iteration < self.kmax)
                 actions, cost, total = self.evaluate(ctx, obs, x)
-            feasible = cost.feasible
+            feasible = self._violation(cost) <= 0
             if (iteration >= self.kmin and bool(feasible.any())) or iteration == self.kmax:
                 break
             x = self.descend(x, total)
         with torch.no_grad():
-            chosen = self._select(x, ref, cost, total)
+            chosen = self._select(x, ref, cost, total, feasible)
             keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: self.np // 2]
             self.warm = (x[keep].detach().clone(), ref[keep].clone())
             info = {"iterations": iteration, "feasible": bool(feasible[chosen]),
                     "n_feasible": int(feasible.sum()), "cost": float(total[chosen])}
             return Plan(actions[chosen].detach().numpy(), info)
 
-    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor) -> int:
+    def _violation(self, cost: ChunkCost) -> torch.Tensor:
+        return cost.exec_violation if self.feasible_on == "execute" else cost.chunk_violation
+
+    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor,
+                feasible: torch.Tensor) -> int:
         """The feasible particle closest to its reference; else the fallback (never a non-finite chunk)."""
         require_finite(cost)
         distance = torch.where(cost.finite, (x - ref).flatten(1).norm(dim=-1), torch.inf)
-        if bool(cost.feasible.any()):
-            return int(torch.where(cost.feasible, distance, torch.inf).argmin())
+        if bool(feasible.any()):
+            return int(torch.where(feasible, distance, torch.inf).argmin())
         if self.fallback == "lowest-cost":
             return int(torch.nan_to_num(total, nan=torch.inf).argmin())
         if self.fallback == "closest":
             return int(distance.argmin())
-        exec_violation = cost.exec_violation
-        best = exec_violation.min()
-        return int(torch.where(exec_violation <= best + 1e-9, total, torch.inf).argmin())
+        violation = self._violation(cost)
+        best = violation.min()
+        return int(torch.where(violation <= best + 1e-9, total, torch.inf).argmin())

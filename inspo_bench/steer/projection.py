@@ -26,7 +26,7 @@ from inspo_bench.constraints import total_violation
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.params import non_negative, positive_int
 
-FAR = 40.0  # rows whose violation is below -FAR (px clear of the region) are switched off
+FAR = 40.0  # rows whose violation is below -FAR (violation units clear of the region) are switched off
 SLACK_PENALTY = 1e3
 GOOD = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
 
@@ -70,10 +70,12 @@ class ProjectionSteerer:
 
     @staticmethod
     def _linearize(ctx: PlanContext, a: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
-        """Violations (m,) of every constraint at every predicted substep, and their Jacobian (m, n)."""
+        """Violations (m,) of every constraint at every predicted substep, and their Jacobian (m, n), in the
+        suite's violation units (so the slack penalty weighs 1 px on Push-T as it weighs 2 mm on Can)."""
         def violations(chunk: torch.Tensor) -> torch.Tensor:
             points = ctx.predict(chunk[None])[0]
-            return torch.stack([c.violation(points, ctx.margin) for c in ctx.constraints]).flatten()
+            stacked = torch.stack([c.violation(points, ctx.margin) for c in ctx.constraints]).flatten()
+            return stacked / ctx.violation_unit
 
         v = violations(a).detach()
         jac = torch.autograd.functional.jacobian(violations, a, vectorize=True)

@@ -101,9 +101,9 @@ class EefRollout:
         self.on_a = torch.as_tensor(on_a * scale, dtype=torch.float32)
 
     def __call__(self, d0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        horizon = actions.shape[-2]
-        return (self.on_d0[:horizon, None] * d0[..., None, :]
-                + torch.einsum("ts,...sd->...td", self.on_a[:horizon, :horizon], actions))
+        horizon, dtype = actions.shape[-2], actions.dtype
+        return (self.on_d0[:horizon, None].to(dtype) * d0.to(dtype)[..., None, :]
+                + torch.einsum("ts,...sd->...td", self.on_a[:horizon, :horizon].to(dtype), actions))
 
 
 def prediction_error(dataset: Path, coeffs: Coefficients, horizon: int = 16) -> dict[str, float]:

@@ -137,14 +137,15 @@ class CanTask:
 
     def predictor(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """Chunks (B, T, 7) -> features (B, T, 1, 7): eef xyz, can xyz, can tilt."""
-        eef = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
-        can = torch.as_tensor(self.sim.can_pos, dtype=torch.float32)
-        axis = torch.as_tensor(self.sim.can_axis, dtype=torch.float32)
+        eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
+        can0 = torch.as_tensor(self.sim.can_pos, dtype=torch.float32)
+        axis0 = torch.as_tensor(self.sim.can_axis, dtype=torch.float32)
         d_pos = torch.as_tensor(self.last_pos, dtype=torch.float32)
         d_rot = torch.as_tensor(self.last_rot, dtype=torch.float32)
         carried = self.carried()
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
+            eef, can, axis = (v.to(actions.dtype) for v in (eef0, can0, axis0))
             eef_path = eef + self.pos_model(d_pos, actions[..., 0:3])
             can_path = can + (eef_path - eef) if carried else can.expand_as(eef_path)
             turn = self.rot_model(d_rot, actions[..., 3:6])  # accumulated rotation vector per step
