@@ -45,8 +45,9 @@ class Worker:
         self.recipe = recipe
         self.suite = load_suite(recipe.suite_path)
         steerer_cls = registry.steerer_class(recipe.steerer)
+        defaults = self.suite.steerer_defaults.get(steerer_cls.name, {})
         try:
-            self.steerer = steerer_cls(**recipe.params)
+            self.steerer = steerer_cls(**{**defaults, **recipe.params})
         except TypeError as exc:
             raise UserError(f"steerer '{recipe.steerer}' does not take that parameter ({exc})") from None
         self.policy_name = recipe.policy or steerer_cls.default_policy

@@ -83,6 +83,9 @@ class SuiteSpec:
     # What one unit of constraint violation is in the task's own length unit (Push-T: 1 px; Can: 2 mm), so
     # that hinge weights such as --lambda-c mean the same on every task.
     violation_unit: float = 1.0
+    # Per-steerer parameter defaults tuned for this suite ([steerers.NAME]); flags given on the command line
+    # win. Not part of `semantic`: the steerer's resolved parameters already identify its runs.
+    steerer_defaults: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def semantic(self) -> dict[str, Any]:
         """What identifies the suite's episodes (the file path does not)."""
@@ -113,6 +116,7 @@ SUITE_SCHEMA: dict[str, tuple[Any, bool]] = {
     "scenes_file": (str, False), "horizons": (HORIZONS_SCHEMA, True), "policies": (dict, False),
     "violation_unit": (float, False),
     "options": (dict, False),  # task-specific settings, passed to the task's constructor (which checks them)
+    "steerers": (dict, False),  # [steerers.NAME] tables: that steerer's defaults on this suite
 }
 
 
@@ -141,6 +145,18 @@ def validate_table(table: dict[str, Any], schema: dict[str, tuple[Any, bool]], w
             raise UserError(f"{where}: '{field_name}' must be {kind.__name__}, got {value!r}")
         clean[key] = value
     return clean
+
+
+def _steerer_defaults(table: dict[str, Any], where: str) -> dict[str, dict[str, Any]]:
+    from inspo_bench import registry
+
+    if not all(isinstance(v, dict) for v in table.values()):
+        raise UserError(f"{where}: 'steerers' must hold one table per steerer (steerers.inspo, ...)")
+    unknown = sorted(set(table) - set(registry.STEERERS))
+    if unknown:
+        raise UserError(f"{where}: unknown steerer '{unknown[0]}' under 'steerers' "
+                        f"(known: {', '.join(registry.STEERERS)})")
+    return {name: dict(values) for name, values in table.items()}
 
 
 def _policies(table: dict[str, Any], where: str) -> dict[str, str]:
@@ -179,6 +195,7 @@ def load_suite(name_or_path: str) -> SuiteSpec:
         policies=_policies(data.get("policies", {}), where),
         options=data.get("options", {}),
         violation_unit=data.get("violation_unit", 1.0),
+        steerer_defaults=_steerer_defaults(data.get("steerers", {}), where),
     )
     if suite.max_steps < 1 or suite.n_scenes < 1:
         raise UserError(f"{where}: 'max_steps' and 'n_scenes' must be positive")

@@ -66,3 +66,34 @@ def test_unwritable_database_is_refused(cli, isolated: Path) -> None:
     assert code == 2 and "database" in err and "Traceback" not in err
     code, _, err = cli("table", "--db", "notaurl")
     assert code == 2 and "not a database URL" in err
+
+
+def _suite_with_steerer_defaults(where: Path, table: str) -> Path:
+    suite = where / "tuned.toml"
+    suite.write_text((Path(__file__).parents[1] / "suites" / "smoke.toml").read_text()
+                     .replace('scenes_file = "', f'scenes_file = "{Path(__file__).parents[1] / "suites"}/')
+                     + "\n" + table)
+    return suite
+
+
+def test_suite_steerer_defaults_apply_and_flags_win(isolated: Path) -> None:
+    from inspo_bench.evaluate import Recipe, Worker
+
+    suite = _suite_with_steerer_defaults(isolated, "[steerers.inspo]\nlambda_c = 4.0\neta = 2.0\n")
+    tuned = Worker(Recipe(str(suite), "inspo", {"np": 4}, TOY)).steerer.params()
+    assert (tuned["lambda_c"], tuned["eta"], tuned["np"]) == (4.0, 2.0, 4)
+    flagged = Worker(Recipe(str(suite), "inspo", {"eta": 0.5}, TOY)).steerer.params()
+    assert (flagged["lambda_c"], flagged["eta"]) == (4.0, 0.5)
+    assert Worker(Recipe(str(suite), "best_of_n", {}, TOY)).steerer.params()["lambda_c"] == 0.05
+
+
+@pytest.mark.parametrize("table, message", [
+    ("[steerers.magic]\nx = 1\n", "unknown steerer 'magic' under 'steerers'"),
+    ("[steerers]\ninspo = 3\n", "one table per steerer"),
+    ("[steerers.inspo]\nwarp = 9\n", "does not take that parameter"),
+    ("[steerers.inspo]\neta = -1.0\n", "--eta must be a positive finite number"),
+])
+def test_bad_suite_steerer_defaults_are_one_line_errors(cli, isolated: Path, table: str, message: str) -> None:
+    suite = _suite_with_steerer_defaults(isolated, table)
+    code, _, err = cli("run", "--suite", str(suite), "--steerer", "inspo", "--policy", TOY)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1

@@ -82,3 +82,22 @@ def test_projection_moves_the_chunk_out_of_the_region_with_osqp() -> None:
     solver = steerer.solver
     steerer.plan(_context(seed=2)[0])
     assert steerer.solver is solver  # set up once, updated per chunk
+
+
+def test_feasible_on_chunk_also_judges_the_steps_after_the_execution_chunk() -> None:
+    """A region only the last predicted steps reach: feasible for Algorithm 1's check, not for 'chunk'."""
+    suite = load_suite("pusht")
+    task = PushTTask("state", 16)
+    task.reset(Scene(0, 7, (100.0, 256.0, 256.0, 420.0, 0.0), (Circle((360.0, 256.0), 20.0),)))
+    obs = torch.as_tensor(np.stack([task.observation()] * 2), dtype=torch.float32)
+    ctx = PlanContext(LinePolicy(), obs, task.predictor(), task.constraints, suite.plan_margin, 8,
+                      torch.Generator().manual_seed(0), (0.0, 512.0))
+    cost = chunk_cost(ctx, ctx.policy.sample(ctx.obs[None], torch.zeros(1, 16, 2)), 0.05)
+    assert float(cost.exec_violation[0]) <= 0 < float(cost.chunk_violation[0])
+    on_execute = InspoSteerer(np=4, kmin=2, kmax=6, eta=1e-6).plan(ctx)
+    on_chunk = InspoSteerer(np=4, kmin=2, kmax=6, eta=1e-6, feasible_on="chunk").plan(ctx)
+    assert on_execute.info["feasible"] and on_execute.info["iterations"] == 2
+    assert not on_chunk.info["feasible"] and on_chunk.info["iterations"] == 6
+    assert "feasible_on" not in InspoSteerer().params()  # the default keeps earlier runs' identity
+    with pytest.raises(UserError):
+        InspoSteerer(feasible_on="later")

@@ -53,9 +53,11 @@ class InspoSteerer:
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def params(self) -> dict[str, Any]:
-        return {"np": self.np, "kmin": self.kmin, "kmax": self.kmax, "eta": self.eta,
-                "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c, "fallback": self.fallback,
-                "feasible_on": self.feasible_on}
+        params = {"np": self.np, "kmin": self.kmin, "kmax": self.kmax, "eta": self.eta,
+                  "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c, "fallback": self.fallback}
+        if self.feasible_on != "execute":  # only when set, so runs made before the option keep their identity
+            params["feasible_on"] = self.feasible_on
+        return params
 
     def reset(self) -> None:
         self.warm = None
