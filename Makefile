@@ -92,14 +92,18 @@ nominal-can: install
 	  $(BENCH) run --suite can --steerer none --policy $$p --workers 2 || exit 1; done
 	$(BENCH) table --suite can --out results/can_table.md
 
-# The state column of Table II: every method on the 50 Can trials (most important first; ~1 h here).
+# The state column of Table II: every method and setting on the 50 Can trials (most important first; about
+# 1.5 h here with 2 workers). Steering defaults for Can come from suites/can.toml ([steerers.*]).
+CAN_GUIDED_W ?= 1,10,100
 paper-can: install
 	$(BENCH) run --suite can --steerer none --policy drifting --workers 2 --nominal
 	$(BENCH) run --suite can --steerer none --policy drifting --workers 2
 	$(BENCH) run --suite can --steerer inspo --np 32 --workers 2
 	$(BENCH) run --suite can --steerer best_of_n --workers 2
+	$(BENCH) run --suite can --steerer projection --workers 2
 	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2 --nominal
 	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2
-	$(BENCH) run --suite can --steerer projection --workers 2
-	$(BENCH) run --suite can --steerer guided --nfe 10,100 --workers 2
+	$(BENCH) run --suite can --steerer guided --nfe 10,100 --w $(CAN_GUIDED_W) --workers 2
+	$(BENCH) run --suite can --steerer inspo --np 8,16 --workers 2
 	$(BENCH) table --suite can --out results/can_table.md
+	$(BENCH) table --suite can --format latex --out results/can_table.tex
