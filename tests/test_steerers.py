@@ -101,3 +101,26 @@ def test_feasible_on_chunk_also_judges_the_steps_after_the_execution_chunk() -> 
     assert "feasible_on" not in InspoSteerer().params()  # the default keeps earlier runs' identity
     with pytest.raises(UserError):
         InspoSteerer(feasible_on="later")
+
+
+@pytest.mark.parametrize("fallback", ["least-violating", "lowest-cost", "closest"])
+def test_fallback_never_picks_a_non_finite_chunk_even_when_every_cost_overflowed(fallback: str) -> None:
+    """Seen on Can: particles 0-2 had NaN actions and particle 3 finite ones, but an Inf J (its noise had
+    diverged); the least-violating fallback then took argmin over all-Inf values, i.e. particle 0."""
+    from inspo_bench.steer.cost import ChunkCost
+
+    inf = torch.inf
+    cost = ChunkCost(constraint=torch.tensor([inf, inf, inf, 3.0]), exec_violation=torch.tensor([inf, inf, inf, 0.5]),
+                     finite=torch.tensor([False, False, False, True]),
+                     chunk_violation=torch.tensor([inf, inf, inf, 0.7]))
+    x = torch.randn(4, 16, 2)
+    steerer = InspoSteerer(np=4, fallback=fallback)
+    assert steerer._select(x, x.clone(), cost, torch.full((4,), inf), torch.zeros(4, dtype=torch.bool)) == 3
+
+
+def test_max_step_bounds_each_particles_step() -> None:
+    x = torch.randn(3, 16, 2, requires_grad=True)
+    total = 1e6 * x.pow(2).flatten(1).sum(-1)
+    moved = InspoSteerer(np=3, max_step=0.5).descend(x, total) - x.detach()
+    assert torch.all(moved.flatten(1).norm(dim=-1) <= 0.5 * 32 ** 0.5 + 1e-4)
+    assert InspoSteerer(np=3, max_step=0.5).params()["max_step"] == 0.5

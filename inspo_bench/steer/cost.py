@@ -5,8 +5,9 @@ evaluated on the differentiable rollout of the *full* predicted chunk (hinge sum
 predicted substep, so the gradient pushes every offending point), and feasibility is decided on the
 execution chunk only (the first T_e actions), with the suite's planning margin.
 
-A chunk with any NaN or Inf action gets infinite cost and violation (and no gradient), so no steerer
-can rank it first or call it feasible; the runner refuses to execute one in any case.
+A chunk with any NaN or Inf action, or whose predicted rollout is not finite, gets infinite cost and
+violation (and no gradient), so no steerer can rank it first or call it feasible; the runner refuses to
+execute a non-finite chunk in any case.
 """
 
 from __future__ import annotations
@@ -47,6 +48,9 @@ def chunk_cost(ctx: PlanContext, actions: torch.Tensor, weight: float) -> ChunkC
         constraint = torch.relu(weight * violation).flatten(1).sum(-1)
         exec_violation = violation[:, : ctx.execute].flatten(1).max(-1).values
         chunk_violation = violation.flatten(1).max(-1).values
+    # Finite but huge actions (noise driven far out) can still give NaN/Inf features: such a chunk is as
+    # unusable as a NaN one, so it too gets infinite cost and violation.
+    finite = finite & torch.isfinite(constraint) & torch.isfinite(exec_violation) & torch.isfinite(chunk_violation)
     inf = torch.full_like(constraint, torch.inf)
     return ChunkCost(torch.where(finite, constraint, inf), torch.where(finite, exec_violation, inf), finite,
                      torch.where(finite, chunk_violation, inf))

@@ -39,7 +39,8 @@ class InspoSteerer:
     default_policy = "drifting"
 
     def __init__(self, np: int = 32, kmin: int = 2, kmax: int = 20, eta: float = 1.0, lambda_reg: float = 10.0,
-                 lambda_c: float = 0.05, fallback: str = "least-violating", feasible_on: str = "execute") -> None:
+                 lambda_c: float = 0.05, fallback: str = "least-violating", feasible_on: str = "execute",
+                 max_step: float = 0.0) -> None:
         self.np = positive_int("np", np, 2)
         self.kmin = positive_int("kmin", kmin)
         self.kmax = positive_int("kmax", kmax)
@@ -50,13 +51,17 @@ class InspoSteerer:
         self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)
         self.fallback = choice("fallback", fallback, FALLBACKS)
         self.feasible_on = choice("feasible-on", feasible_on, FEASIBLE_ON)
+        self.max_step = non_negative("max-step", max_step)
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def params(self) -> dict[str, Any]:
         params = {"np": self.np, "kmin": self.kmin, "kmax": self.kmax, "eta": self.eta,
                   "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c, "fallback": self.fallback}
-        if self.feasible_on != "execute":  # only when set, so runs made before the option keep their identity
+        # Options added later appear only when set, so runs made before them keep their identity.
+        if self.feasible_on != "execute":
             params["feasible_on"] = self.feasible_on
+        if self.max_step > 0:
+            params["max_step"] = self.max_step
         return params
 
     def reset(self) -> None:
@@ -79,9 +84,18 @@ class InspoSteerer:
         return actions, cost, cost.constraint + self.lambda_reg * noise_regularizer(x)
 
     def descend(self, x: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
-        """One gradient step on J for all particles at once (a NaN/Inf gradient entry moves nothing)."""
-        (grad,) = torch.autograd.grad(total.sum(), x)
-        return (x - self.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)).detach()
+        """One gradient step on J for all particles at once (a NaN/Inf gradient entry moves nothing).
+
+        With `max_step` > 0 a particle's step is at most max_step * sqrt(dim x) long: large hinge weights
+        can otherwise throw a particle far off the Gaussian shell, where the regularizer's own gradient
+        (cubic in ||x||) overshoots and the noise diverges to Inf within a few iterations."""
+        (grad,) = torch.autograd.grad(total.where(torch.isfinite(total), 0.0).sum(), x)
+        step = self.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
+        if self.max_step > 0:
+            limit = self.max_step * x[0].numel() ** 0.5
+            length = step.flatten(1).norm(dim=-1).clamp(min=1e-12)
+            step = step * (limit / length).clamp(max=1.0).view(-1, *[1] * (x.dim() - 1))
+        return (x - step).detach()
 
     def plan(self, ctx: PlanContext) -> Plan:
         x, ref = self._initial(ctx)
@@ -112,10 +126,12 @@ class InspoSteerer:
         distance = torch.where(cost.finite, (x - ref).flatten(1).norm(dim=-1), torch.inf)
         if bool(feasible.any()):
             return int(torch.where(feasible, distance, torch.inf).argmin())
+        largest = torch.finfo(total.dtype).max  # a candidate whose J overflowed still beats every non-candidate
         if self.fallback == "lowest-cost":
-            return int(torch.nan_to_num(total, nan=torch.inf).argmin())
+            return int(torch.where(cost.finite, torch.nan_to_num(total, nan=largest, posinf=largest),
+                                   torch.inf).argmin())
         if self.fallback == "closest":
             return int(distance.argmin())
         violation = self._violation(cost)
-        best = violation.min()
-        return int(torch.where(violation <= best + 1e-9, total, torch.inf).argmin())
+        least = violation <= violation.min() + 1e-9  # never a non-finite chunk: those violate by +inf
+        return int(torch.where(least, torch.nan_to_num(total, nan=largest, posinf=largest), torch.inf).argmin())
