@@ -28,3 +28,18 @@ def test_table_formats_show_runs_and_nominal_in_parentheses(cli) -> None:
     assert code == 0 and csv.splitlines()[0].startswith("run_id,")
     code, rich_out, _ = cli("table")
     assert code == 0 and "Toy Policy" in rich_out
+
+
+def test_nominal_parentheses_come_from_the_unsteered_run_only(cli) -> None:
+    """A steerer's constraints-off run (a diagnostic) must not replace the unsteered policy's nominal score."""
+    import io
+
+    import pandas as pd
+
+    assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2", "--nominal")[0] == 0
+    assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2")[0] == 0
+    unsteered = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1])).iloc[0]["nominal"]
+    assert cli("run", "--suite", "pusht", "--steerer", "best_of_n", "--n", "2", "--policy", TOY, "--scenes", "1",
+               "--nominal")[0] == 0  # one scene: a different mean, so a mix-up would show
+    after = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))
+    assert after[after["steerer"] == "none"].iloc[0]["nominal"] == unsteered

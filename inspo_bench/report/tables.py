@@ -81,11 +81,14 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
     if runs.empty or eps.empty:
         return pd.DataFrame()
     done = eps[eps["status"] == "done"]
-    nominal: dict[tuple[str, str, str], float] = {}
-    for _, run in runs[runs["nominal"]].iterrows():
+    # The parentheses are the unsteered policy's own nominal score (a nominal run of a steerer, e.g. INSPO with
+    # the constraints off, is a diagnostic and must not stand in for it).
+    nominal: dict[tuple[str, str, str, Any], float] = {}
+    for _, run in runs[runs["nominal"] & (runs["steerer"] == "none")].iterrows():
         group = done[done["run_id"] == run["id"]]
         if len(group):
-            nominal[(run["suite"], run["policy"], run["config"]["scenes"])] = float(group["task_score"].mean())
+            key = (run["suite"], run["policy"], run["config"]["scenes"], run["nfe"])
+            nominal[key] = float(group["task_score"].mean())
     rows = []
     for _, run in runs[~runs["nominal"]].iterrows():
         group = done[done["run_id"] == run["id"]]
@@ -101,7 +104,7 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["params"]),
             "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
             "score": float(group["score"].mean()),
-            "nominal": nominal.get((run["suite"], run["policy"], run["config"]["scenes"]), math.nan)
+            "nominal": nominal.get((run["suite"], run["policy"], run["config"]["scenes"], run["nfe"]), math.nan)
             if run["steerer"] == "none" else math.nan,
             "success": n_succ, "success_ci": wilson(n_succ, n),
             "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
