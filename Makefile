@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench latency paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean
+.PHONY: install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,10 @@ bench: install
 # workers throughput (about 4 minutes here; tables, JSON and a PNG under results/bench/).
 latency: install
 	$(BENCH) bench --suite pusht --out results/bench
+
+# The same on Can: 20 planning calls from each of 4 trials (reaching the transport), about 6 minutes.
+latency-can: install
+	$(BENCH) bench --suite can --steps 20 --np-sweep 8,32 --workers 1,2 --throughput-scenes 4 --out results/bench_can
 
 # The state column of Table I: every method and setting on the 50 Push-T scenes (about an hour here).
 GUIDED_W ?= 3,30,300
