@@ -16,6 +16,8 @@ from inspo_bench.errors import UserError
 TASKS = {"pusht": "inspo_bench.tasks.pusht.task:PushTTask", "can": "inspo_bench.tasks.can.task:CanTask"}
 SCENE_GENERATORS = {"pusht": "inspo_bench.tasks.pusht.scenes:generate_scene",
                     "can": "inspo_bench.tasks.can.scenes:generate_scene"}
+RANDOM_STARTS = {"pusht": "inspo_bench.tasks.pusht.scenes:random_start",
+                 "can": "inspo_bench.tasks.can.scenes:random_start"}  # obstacle-free starts (held-out evaluation)
 STEERERS = {
     "none": "inspo_bench.steer.none:NoSteerer",
     "best_of_n": "inspo_bench.steer.best_of_n:BestOfNSteerer",
@@ -44,6 +46,10 @@ def task_class(name: str) -> Any:
 
 def scene_generator(task: str) -> Callable[[int, int], Any]:
     return _lookup(SCENE_GENERATORS, "task", task)
+
+
+def random_start(task: str) -> Callable[[Any], tuple[float, ...]]:
+    return _lookup(RANDOM_STARTS, "task for held-out evaluation", task)
 
 
 def steerer_class(name: str) -> Any:

@@ -75,13 +75,9 @@ class EMA:
 
 def heldout_scenes(task: str, n: int) -> list[Scene]:
     """Obstacle-free starts drawn apart from demonstrations and benchmark scenes."""
-    starts = {"pusht": "inspo_bench.tasks.pusht.scenes:random_start",
-              "can": "inspo_bench.tasks.can.scenes:random_start"}
-    if task not in starts:
-        raise UserError(f"no held-out evaluation for task '{task}'")
-    from inspo_bench.registry import load_object
+    from inspo_bench import registry
 
-    random_start = load_object(starts[task])
+    random_start = registry.random_start(task)  # one-line error for a task without held-out starts
     scenes = []
     for i in range(n):
         start = random_start(np.random.default_rng(derive_seed(f"{task}-heldout", i)))

@@ -109,7 +109,7 @@ class InspoSteerer:
                 break
             x = self.descend(x, total)
         with torch.no_grad():
-            chosen = self._select(x, ref, cost, total, feasible)
+            chosen = self._select(x, ref, cost, total)
             keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: self.np // 2]
             self.warm = (x[keep].detach().clone(), ref[keep].clone())
             info = {"iterations": iteration, "feasible": bool(feasible[chosen]),
@@ -119,19 +119,18 @@ class InspoSteerer:
     def _violation(self, cost: ChunkCost) -> torch.Tensor:
         return cost.exec_violation if self.feasible_on == "execute" else cost.chunk_violation
 
-    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor,
-                feasible: torch.Tensor) -> int:
+    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor) -> int:
         """The feasible particle closest to its reference; else the fallback (never a non-finite chunk)."""
         require_finite(cost)
         distance = torch.where(cost.finite, (x - ref).flatten(1).norm(dim=-1), torch.inf)
-        if bool(feasible.any()):
-            return int(torch.where(feasible, distance, torch.inf).argmin())
-        largest = torch.finfo(total.dtype).max  # a candidate whose J overflowed still beats every non-candidate
-        if self.fallback == "lowest-cost":
-            return int(torch.where(cost.finite, torch.nan_to_num(total, nan=largest, posinf=largest),
-                                   torch.inf).argmin())
+        violation = self._violation(cost)
+        if bool((violation <= 0).any()):
+            return int(torch.where(violation <= 0, distance, torch.inf).argmin())
         if self.fallback == "closest":
             return int(distance.argmin())
-        violation = self._violation(cost)
+        largest = torch.finfo(total.dtype).max  # a candidate whose J overflowed still beats every non-candidate
+        ranked = torch.nan_to_num(total, nan=largest, posinf=largest)
+        if self.fallback == "lowest-cost":
+            return int(torch.where(cost.finite, ranked, torch.inf).argmin())
         least = violation <= violation.min() + 1e-9  # never a non-finite chunk: those violate by +inf
-        return int(torch.where(least, torch.nan_to_num(total, nan=largest, posinf=largest), torch.inf).argmin())
+        return int(torch.where(least, ranked, torch.inf).argmin())

@@ -9,9 +9,7 @@ import numpy as np
 
 from inspo_bench.spec import derive_seed
 from inspo_bench.tasks.can.expert import CanExpert, Style, run_expert
-from inspo_bench.tasks.can.scenes import MAX_STEPS, random_start, shared_sim
-
-NO_OBSTACLE = np.array([0.0, 0.0, -1.0])  # demonstrations are nominal: the sphere is parked under the floor
+from inspo_bench.tasks.can.scenes import MAX_STEPS, NO_OBSTACLE, random_start, shared_sim
 
 
 def demo_episode(seed: int, index: int) -> dict[str, Any]:

@@ -6,14 +6,20 @@ without the obstacle, so every benchmark trial is solvable.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from inspo_bench.spec import Scene, derive_seed
+
+if TYPE_CHECKING:
+    from inspo_bench.tasks.can.sim import CanSim
 
 BIN1_CENTRE = (0.1, -0.25)
 X_HALF, Y_HALF = 0.08, 0.11
 MAX_STEPS = 400
 MAX_TRIES = 20
+NO_OBSTACLE = np.array([0.0, 0.0, -1.0])  # expert runs are nominal: the sphere is parked under the floor
 
 
 def random_start(rng: np.random.Generator) -> tuple[float, float, float]:
@@ -25,15 +31,16 @@ def expert_solves(start: tuple[float, float, float], seed: int) -> bool:
     from inspo_bench.tasks.can.expert import CanExpert, Style, run_expert
 
     sim = shared_sim()
-    sim.reset(start[:2], start[2], np.array([0.0, 0.0, -1.0]))
+    sim.reset(start[:2], start[2], NO_OBSTACLE)
     rng = np.random.default_rng(seed)
     return bool(run_expert(sim, CanExpert(Style.sample(rng), rng), MAX_STEPS)["success"])
 
 
-_SIM = None
+_SIM: CanSim | None = None
 
 
-def shared_sim():  # one MuJoCo model per process: building it takes ~2 s
+def shared_sim() -> CanSim:
+    """One MuJoCo model per process, shared by the scene generator and the demonstrations (~2 s to build)."""
     global _SIM
     if _SIM is None:
         from inspo_bench.tasks.can.sim import CanSim
