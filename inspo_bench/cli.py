@@ -256,6 +256,7 @@ def train(
     seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 0,
     dataset: Annotated[str, typer.Option("--dataset", help="Demonstrations npz (default: shipped).")] = "",
     out_path: Annotated[Path | None, typer.Option("--out", help="Checkpoint path (default: shipped place).")] = None,
+    init: Annotated[str, typer.Option("--init", help="Continue from this checkpoint (same kind and widths).")] = "",
 ) -> None:
     """Train a Drifting or Diffusion policy on the expert demonstrations (EMA weights + card)."""
     from inspo_bench.policies.train import TrainConfig
@@ -268,7 +269,7 @@ def train(
     cfg = TrainConfig(task=task, obs=obs, kind=policy, dataset=dataset, minutes=minutes, max_steps=steps,
                       batch=batch, group=group, grouping=grouping, lr=lr, down_dims=down_dims,
                       eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
-                      seed=seed, command="inspo-bench " + " ".join(_ARGV))
+                      seed=seed, init=init, command="inspo-bench " + " ".join(_ARGV))
     progress = _progress()
     bar = progress.add_task(f"train {policy}", total=steps if steps < 1_000_000 else None, info="")
     last_eval = {"score": float("nan")}

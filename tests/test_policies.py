@@ -95,3 +95,18 @@ def test_train_command_writes_checkpoint_and_card(cli, isolated: Path) -> None:
     assert data["kind"] == "drifting" and len(digest) == 64
     card = (isolated / "tiny_drifting.card.json").read_text()
     assert '"steps": 3' in card and "heldout_score" in card and "inspo-bench train" in card
+
+
+def test_train_init_continues_a_checkpoint_and_refuses_another_architecture(cli, isolated: Path) -> None:
+    first, second = isolated / "a_drifting.pt", isolated / "b_drifting.pt"
+    common = ("train", "--policy", "drifting", "--batch", "4", "--eval-every", "0", "--final-episodes", "1")
+    assert cli(*common, "--steps", "2", "--dims", "16,32", "--out", str(first))[0] == 0
+    code, text, _ = cli(*common, "--steps", "0", "--dims", "16,32", "--init", str(first), "--out", str(second))
+    assert code == 0, text
+    a, b = load_checkpoint(first)[0], load_checkpoint(second)[0]  # no step taken: the same weights
+    assert all(torch.equal(a["state_dict"][k], b["state_dict"][k]) for k in a["state_dict"])
+    assert a["act_norm"]["low"].equal(b["act_norm"]["low"])
+    card = (isolated / "b_drifting.card.json").read_text()
+    assert '"init"' in card and load_checkpoint(first)[1] in card
+    code, _, error = cli(*common, "--steps", "1", "--dims", "16,64", "--init", str(first), "--out", str(second))
+    assert code == 2 and "cannot continue" in error

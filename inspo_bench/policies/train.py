@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from inspo_bench.errors import UserError
-from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, build_net, save_checkpoint
+from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, build_net, load_checkpoint, save_checkpoint
 from inspo_bench.policies.data import load_windows
 from inspo_bench.policies.diffusion import DiffusionPolicy
 from inspo_bench.policies.drifting import DriftingPolicy
@@ -51,6 +51,7 @@ class TrainConfig:
     eval_episodes: int = 5
     final_eval_episodes: int = 20
     seed: int = 0
+    init: str = ""  # a checkpoint of the same kind and architecture to continue from (its EMA weights)
     command: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -99,6 +100,22 @@ def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene]) -> float:
     return statistics.fmean(r.task_score for r in results)
 
 
+def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any], net: torch.nn.Module) -> dict[str, Any]:
+    """Load a checkpoint's weights into `net` (same kind and architecture, else a one-line error).
+
+    Checkpoints hold EMA weights only, so a continued run starts its optimizer and EMA afresh from them;
+    the returned record (for the card) names the checkpoint and what its own card says it took."""
+    data, digest = load_checkpoint(path)
+    if data["kind"] != kind or data["config"] != net_cfg:
+        raise UserError(f"--init {path}: a {data['kind']} checkpoint of config {data['config']} cannot continue as "
+                        f"{kind} with {net_cfg}")
+    net.load_state_dict(data["state_dict"])
+    card_path = path.with_suffix(".card.json")
+    card = json.loads(card_path.read_text()) if card_path.exists() else {}
+    return {"checkpoint": path.name, "sha256": digest, "steps": card.get("steps"), "seconds": card.get("seconds"),
+            "obs_norm": MinMax.from_state(data["obs_norm"]), "act_norm": MinMax.from_state(data["act_norm"])}
+
+
 def train(cfg: TrainConfig, out: Path | None = None,
           on_log: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     if cfg.kind not in KINDS:
@@ -116,6 +133,10 @@ def train(cfg: TrainConfig, out: Path | None = None,
     net_cfg = {"action_dim": actions.shape[-1], "obs_dim": windows.obs.shape[-1], "observe": hz.observe,
                "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64}
     net = build_net(net_cfg)
+    init = _continue_from(Path(cfg.init), cfg.kind, net_cfg, net) if cfg.init else None
+    if init is not None:  # keep the normalization the weights were trained under
+        obs_norm, act_norm = init.pop("obs_norm"), init.pop("act_norm")
+        actions = act_norm.normalize(windows.actions)
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
     optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)
@@ -173,7 +194,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
             "data": {"path": dataset.name, "sha256": windows.digest, "episodes": windows.episodes,
                      "windows": len(actions)},
             "steps": step, "seconds": round(seconds, 1), "parameters": params, "config": asdict(cfg),
-            "evals": evals, "heldout_score": {"episodes": cfg.final_eval_episodes, "mean_task_score": final},
+            "evals": evals, **({"init": init} if init else {}),
+            "heldout_score": {"episodes": cfg.final_eval_episodes, "mean_task_score": final},
             "torch": torch.__version__}
     out.with_suffix(".card.json").write_text(json.dumps(card, indent=1) + "\n")
     return card
