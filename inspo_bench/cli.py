@@ -303,8 +303,8 @@ def table(
         raise UserError(f"--format must be one of {', '.join(tables.FORMATS)}, got '{fmt}'")
     frame = tables.summary_frame(db.open_db(db_url), suite)
     if frame.empty:
-        raise UserError(f"no finished episodes{f' for suite {suite}' if suite else ''} in "
-                        f"{db.safe_url(db.resolve_url(db_url))}")
+        raise UserError(f"no finished episodes of a constrained run{f' for suite {suite}' if suite else ''} in "
+                        f"{db.safe_url(db.resolve_url(db_url))} (nominal runs only fill the parentheses)")
     for name, group in frame.groupby("suite", sort=False):
         header, body = tables.display_rows(group, "Score" if group["task"].iloc[0] == "pusht" else "SR")
         if fmt == "rich":

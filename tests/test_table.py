@@ -43,3 +43,9 @@ def test_nominal_parentheses_come_from_the_unsteered_run_only(cli) -> None:
                "--nominal")[0] == 0  # one scene: a different mean, so a mix-up would show
     after = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))
     assert after[after["steerer"] == "none"].iloc[0]["nominal"] == unsteered
+
+
+def test_a_database_with_only_nominal_runs_is_a_one_line_error(cli) -> None:
+    assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1", "--nominal")[0] == 0
+    code, _, error = cli("table", "--suite", "pusht")
+    assert code == 2 and "no finished episodes of a constrained run" in error and "Traceback" not in error

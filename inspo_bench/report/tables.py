@@ -111,6 +111,8 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
             "time_mean": mean_t, "time_std": std_t, "time_median": _median(group["plan_s"]),
             "viol": float(group["violation_steps"].mean()),
         })
+    if not rows:  # e.g. only nominal runs so far: nothing to show rows for
+        return pd.DataFrame()
     order = {"none": 0, "guided": 1, "best_of_n": 2, "projection": 3, "inspo": 4}
     frame = pd.DataFrame(rows)
     frame["_order"] = frame["steerer"].map(order).fillna(9)
