@@ -79,6 +79,9 @@ def test_demo_episodes_are_deterministic_and_succeed() -> None:
     first, second = demo_episode(0, 3), demo_episode(0, 3)
     np.testing.assert_array_equal(first["action"], second["action"])
     assert first["success"] and first["obs"].shape[1] == OBS_DIM
+    # The demonstration shows the retreat after the drop: the last steps open the gripper and rise well clear
+    # of the can (obs: eef position first, the can's position at 9..11).
+    assert np.all(first["action"][-5:, 6] < 0) and first["obs"][-1, 2] - first["obs"][-1, 11] > 0.08
 
 
 def test_bad_obstacle_options_are_one_line_errors(tmp_path: Path) -> None:

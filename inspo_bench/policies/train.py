@@ -113,6 +113,7 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any], net: torch.nn
     card_path = path.with_suffix(".card.json")
     card = json.loads(card_path.read_text()) if card_path.exists() else {}
     return {"checkpoint": path.name, "sha256": digest, "steps": card.get("steps"), "seconds": card.get("seconds"),
+            "data_sha256": card.get("data", {}).get("sha256"),
             "obs_norm": MinMax.from_state(data["obs_norm"]), "act_norm": MinMax.from_state(data["act_norm"])}
 
 

@@ -116,7 +116,12 @@ class CanExpert:
 
 
 def run_expert(sim: CanSim, expert: CanExpert, max_steps: int, on_step: Any = None) -> dict[str, Any]:
-    """Play the expert until success (or max_steps); returns obs, actions, states, success, steps."""
+    """Play the expert until it has placed the can and retreated (or max_steps); returns obs, actions,
+    states, success, steps.
+
+    Recording goes on after the first success until the retreat is over: the expert drops the can into
+    the bin, which counts as success the moment it falls, so demonstrations cut there never show the
+    gripper leaving, and a policy that sets the can down instead waits beside it until the time limit."""
     obs, actions, states = [], [], []
     success = False
     for _ in range(max_steps):
@@ -127,8 +132,8 @@ def run_expert(sim: CanSim, expert: CanExpert, max_steps: int, on_step: Any = No
         sim.step(action)
         if on_step is not None:
             on_step(sim)
-        if sim.success():
-            success = True
+        success = success or sim.success()
+        if success and expert.done:
             break
     return {"obs": np.array(obs), "action": np.array(actions), "state": np.array(states), "success": success,
             "steps": len(actions)}
