@@ -42,7 +42,7 @@ bench: install
 latency: install
 	$(BENCH) bench --suite pusht --out results/bench
 
-# The same on Can: 20 planning calls from each of 4 trials (reaching the transport), about 6 minutes.
+# The same on Can: 20 planning calls from each of 4 trials (reaching the transport), about 7 minutes.
 latency-can: install
 	$(BENCH) bench --suite can --steps 20 --np-sweep 8,32 --workers 1,2 --throughput-scenes 4 --out results/bench_can
 
