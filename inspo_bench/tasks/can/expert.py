@@ -58,21 +58,22 @@ class CanExpert:
     def _reached(self, sim: CanSim, target: np.ndarray, tol: float) -> bool:
         return bool(np.linalg.norm(target - sim.eef_pos) < tol)
 
+    def _toward(self, sim: CanSim, target: np.ndarray, tol: float, patience: int | None, then: str,
+                grip: float) -> np.ndarray:
+        """Move upright to `target`; the next phase starts once within `tol` (or after `patience` steps)."""
+        if self._reached(sim, target, tol) or (patience is not None and self.timer > patience):
+            self._next(then)
+        return self._move(sim, target, 0.0, grip)
+
     def act(self, sim: CanSim) -> np.ndarray:
         if self.upright is None:
             self.upright = Rotation.from_quat(sim.eef_quat)
         s, can = self.style, sim.can_pos
         self.timer += 1
         if self.phase == "approach":
-            target = np.array([can[0], can[1], can[2] + s.hover])
-            if self._reached(sim, target, 0.015):
-                self._next("descend")
-            return self._move(sim, target, 0.0, OPEN)
+            return self._toward(sim, np.array([can[0], can[1], can[2] + s.hover]), 0.015, None, "descend", OPEN)
         if self.phase == "descend":
-            target = np.array([can[0], can[1], can[2] + 0.005])
-            if self._reached(sim, target, 0.008) or self.timer > 40:
-                self._next("grasp")
-            return self._move(sim, target, 0.0, OPEN)
+            return self._toward(sim, np.array([can[0], can[1], can[2] + 0.005]), 0.008, 40, "grasp", OPEN)
         if self.phase == "grasp":
             if self.timer > 10:
                 self._next("lift")
@@ -98,10 +99,7 @@ class CanExpert:
                     self._next("lower")
             return self._move(sim, target, tilt, CLOSE)
         if self.phase == "lower":
-            target = np.array([s.goal[0], s.goal[1], 0.95])
-            if self._reached(sim, target, 0.015) or self.timer > 40:
-                self._next("release")
-            return self._move(sim, target, 0.0, CLOSE)
+            return self._toward(sim, np.array([s.goal[0], s.goal[1], 0.95]), 0.015, 40, "release", CLOSE)
         if self.phase == "release":
             if self.timer > 8:
                 self._next("retreat")
