@@ -100,11 +100,13 @@ def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene]) -> float:
     return statistics.fmean(r.task_score for r in results)
 
 
-def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any], net: torch.nn.Module) -> dict[str, Any]:
+def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
+                   net: torch.nn.Module) -> tuple[dict[str, Any], MinMax, MinMax]:
     """Load a checkpoint's weights into `net` (same kind and architecture, else a one-line error).
 
-    Checkpoints hold EMA weights only, so a continued run starts its optimizer and EMA afresh from them;
-    the returned record (for the card) names the checkpoint and what its own card says it took."""
+    Checkpoints hold EMA weights only, so a continued run starts its optimizer and EMA afresh from them.
+    Returns the record for the card (the checkpoint and what its own card says it took) and the
+    checkpoint's observation and action normalizers."""
     data, digest = load_checkpoint(path)
     if data["kind"] != kind or data["config"] != net_cfg:
         raise UserError(f"--init {path}: a {data['kind']} checkpoint of config {data['config']} cannot continue as "
@@ -112,9 +114,9 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any], net: torch.nn
     net.load_state_dict(data["state_dict"])
     card_path = path.with_suffix(".card.json")
     card = json.loads(card_path.read_text()) if card_path.exists() else {}
-    return {"checkpoint": path.name, "sha256": digest, "steps": card.get("steps"), "seconds": card.get("seconds"),
-            "data_sha256": card.get("data", {}).get("sha256"),
-            "obs_norm": MinMax.from_state(data["obs_norm"]), "act_norm": MinMax.from_state(data["act_norm"])}
+    record = {"checkpoint": path.name, "sha256": digest, "steps": card.get("steps"), "seconds": card.get("seconds"),
+              "data_sha256": card.get("data", {}).get("sha256")}
+    return record, MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"])
 
 
 def train(cfg: TrainConfig, out: Path | None = None,
@@ -129,15 +131,15 @@ def train(cfg: TrainConfig, out: Path | None = None,
     dataset = Path(cfg.dataset) if cfg.dataset else DATA_DIR / f"{cfg.task}_demos.npz"
     windows = load_windows(dataset, hz.observe, hz.predict)
     torch.manual_seed(cfg.seed)
-    obs_norm, act_norm = MinMax.fit(windows.obs), MinMax.fit(windows.actions)
-    actions = act_norm.normalize(windows.actions)
-    net_cfg = {"action_dim": actions.shape[-1], "obs_dim": windows.obs.shape[-1], "observe": hz.observe,
+    net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": windows.obs.shape[-1], "observe": hz.observe,
                "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64}
     net = build_net(net_cfg)
-    init = _continue_from(Path(cfg.init), cfg.kind, net_cfg, net) if cfg.init else None
-    if init is not None:  # keep the normalization the weights were trained under
-        obs_norm, act_norm = init.pop("obs_norm"), init.pop("act_norm")
-        actions = act_norm.normalize(windows.actions)
+    init: dict[str, Any] | None = None
+    if cfg.init:  # keep the normalization the weights were trained under
+        init, obs_norm, act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, net)
+    else:
+        obs_norm, act_norm = MinMax.fit(windows.obs), MinMax.fit(windows.actions)
+    actions = act_norm.normalize(windows.actions)
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
     optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)
