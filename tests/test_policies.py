@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -108,5 +109,9 @@ def test_train_init_continues_a_checkpoint_and_refuses_another_architecture(cli,
     assert a["act_norm"]["low"].equal(b["act_norm"]["low"])
     card = (isolated / "b_drifting.card.json").read_text()
     assert '"init"' in card and load_checkpoint(first)[1] in card
+    third = isolated / "c_drifting.pt"  # a continued continuation keeps the whole chain on its card
+    assert cli(*common, "--steps", "0", "--dims", "16,32", "--init", str(second), "--out", str(third))[0] == 0
+    chain = json.loads((isolated / "c_drifting.card.json").read_text())["init"]
+    assert chain["sha256"] == load_checkpoint(second)[1] and chain["init"]["sha256"] == load_checkpoint(first)[1]
     code, _, error = cli(*common, "--steps", "1", "--dims", "16,64", "--init", str(first), "--out", str(second))
     assert code == 2 and "cannot continue" in error

@@ -45,6 +45,21 @@ def test_nominal_parentheses_come_from_the_unsteered_run_only(cli) -> None:
     assert after[after["steerer"] == "none"].iloc[0]["nominal"] == unsteered
 
 
+def test_nominal_parentheses_come_from_the_same_checkpoint(cli, isolated) -> None:
+    """A retrained policy's runs beside the old one's: its row must not show the old checkpoint's nominal."""
+    import io
+    import sqlite3
+
+    import pandas as pd
+
+    assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2", "--nominal")[0] == 0
+    assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2")[0] == 0
+    with sqlite3.connect(isolated / "test.db") as db:  # as if the nominal run had used an older checkpoint
+        db.execute("update runs set checkpoint_sha256 = 'older' where nominal")
+    row = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1])).iloc[0]
+    assert pd.isna(row["nominal"])
+
+
 def test_a_database_with_only_nominal_runs_is_a_one_line_error(cli) -> None:
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1", "--nominal")[0] == 0
     code, _, error = cli("table", "--suite", "pusht")

@@ -105,8 +105,9 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
     """Load a checkpoint's weights into `net` (same kind and architecture, else a one-line error).
 
     Checkpoints hold EMA weights only, so a continued run starts its optimizer and EMA afresh from them.
-    Returns the record for the card (the checkpoint and what its own card says it took) and the
-    checkpoint's observation and action normalizers."""
+    Returns the record for the card (the checkpoint, what its own card says it took, and that card's own
+    `init`, so a chain of continued runs stays traceable) and the checkpoint's observation and action
+    normalizers."""
     data, digest = load_checkpoint(path)
     if data["kind"] != kind or data["config"] != net_cfg:
         raise UserError(f"--init {path}: a {data['kind']} checkpoint of config {data['config']} cannot continue as "
@@ -115,7 +116,7 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
     card_path = path.with_suffix(".card.json")
     card = json.loads(card_path.read_text()) if card_path.exists() else {}
     record = {"checkpoint": path.name, "sha256": digest, "steps": card.get("steps"), "seconds": card.get("seconds"),
-              "data_sha256": card.get("data", {}).get("sha256")}
+              "data_sha256": card.get("data", {}).get("sha256"), "init": card.get("init")}
     return record, MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"])
 
 

@@ -82,13 +82,16 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
         return pd.DataFrame()
     done = eps[eps["status"] == "done"]
     # The parentheses are the unsteered policy's own nominal score (a nominal run of a steerer, e.g. INSPO with
-    # the constraints off, is a diagnostic and must not stand in for it).
-    nominal: dict[tuple[str, str, str, Any], float] = {}
+    # the constraints off, is a diagnostic and must not stand in for it), from the same checkpoint: a database
+    # may hold runs of a retrained policy beside the old one's.
+    def same_policy(run: pd.Series) -> tuple[Any, ...]:
+        return run["suite"], run["policy"], run["checkpoint_sha256"], run["config"]["scenes"], run["nfe"]
+
+    nominal: dict[tuple[Any, ...], float] = {}
     for _, run in runs[runs["nominal"] & (runs["steerer"] == "none")].iterrows():
         group = done[done["run_id"] == run["id"]]
         if len(group):
-            key = (run["suite"], run["policy"], run["config"]["scenes"], run["nfe"])
-            nominal[key] = float(group["task_score"].mean())
+            nominal[same_policy(run)] = float(group["task_score"].mean())
     rows = []
     for _, run in runs[~runs["nominal"]].iterrows():
         group = done[done["run_id"] == run["id"]]
@@ -104,8 +107,7 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["params"]),
             "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
             "score": float(group["score"].mean()),
-            "nominal": nominal.get((run["suite"], run["policy"], run["config"]["scenes"], run["nfe"]), math.nan)
-            if run["steerer"] == "none" else math.nan,
+            "nominal": nominal.get(same_policy(run), math.nan) if run["steerer"] == "none" else math.nan,
             "success": n_succ, "success_ci": wilson(n_succ, n),
             "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
             "time_mean": mean_t, "time_std": std_t, "time_median": _median(group["plan_s"]),
