@@ -9,12 +9,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 
 from inspo_bench.errors import UserError
 from inspo_bench.spec import Scene, load_suite
 from inspo_bench.tasks.can import rollout
 from inspo_bench.tasks.can.demos import demo_episode
-from inspo_bench.tasks.can.scenes import shared_sim
+from inspo_bench.tasks.can.expert import GOAL_XY, CanExpert, Style, run_expert
+from inspo_bench.tasks.can.scenes import MAX_STEPS, NO_OBSTACLE, shared_sim
 from inspo_bench.tasks.can.sim import OBS_DIM
 from inspo_bench.tasks.can.task import CanTask, SphereKeepOut, UprightLimit
 
@@ -81,7 +83,28 @@ def test_demo_episodes_are_deterministic_and_succeed() -> None:
     assert first["success"] and first["obs"].shape[1] == OBS_DIM
     # The demonstration shows the retreat after the drop: the last steps open the gripper and rise well clear
     # of the can (obs: eef position first, the can's position at 9..11).
-    assert np.all(first["action"][-5:, 6] < 0) and first["obs"][-1, 2] - first["obs"][-1, 11] > 0.08
+    # (obs: eef position first; object state from 9: can-to-eef offset, its quaternion, the can's position 16..18)
+    assert np.all(first["action"][-5:, 6] < 0) and first["obs"][-1, 2] - first["obs"][-1, 18] > 0.08
+
+
+def test_the_expert_pauses_and_straightens_up_mid_transport() -> None:
+    """From a point of a transport the data must show more than one way on (wait or go, tilted or upright),
+    or steering the policy's noise has nothing to choose from."""
+    sim = shared_sim()
+    sim.reset((0.1, -0.25), 0.4, NO_OBSTACLE)
+    style = Style(speed=0.8, hover=0.1, height=1.05, side=0.0, tilt=0.3, hesitation=0.06, goal=GOAL_XY)
+    episode = run_expert(sim, CanExpert(style, np.random.default_rng(0)), MAX_STEPS)
+    obs, action = episode["obs"], episode["action"]
+    assert episode["success"]
+    carried = (action[:, 6] > 0) & (obs[:, 18] > 0.95)
+    still = carried[1:] & (np.linalg.norm(np.diff(obs[:, :3], axis=0), axis=1) < 0.003)
+    runs_still = "".join("x" if s else "." for s in still).split(".")
+    assert max(map(len, runs_still)) >= 4  # a pause of 4 steps or more
+    wrist = Rotation.from_quat(obs[:, 3:7])
+    tilt = np.degrees((wrist * wrist[0].inv()).magnitude())[carried]
+    tilted, upright = np.flatnonzero(tilt > 10), np.flatnonzero(tilt < 3)
+    straightened = upright[(upright > tilted[0])]
+    assert len(straightened) and np.any(tilted > straightened[0])  # tilts, straightens up, tilts again
 
 
 def test_bad_obstacle_options_are_one_line_errors(tmp_path: Path) -> None:

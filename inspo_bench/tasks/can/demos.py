@@ -21,4 +21,4 @@ def demo_episode(seed: int, index: int) -> dict[str, Any]:
     episode = run_expert(sim, CanExpert(style, rng), MAX_STEPS)
     return {"index": index, "obs": episode["obs"].astype(np.float32), "action": episode["action"].astype(np.float32),
             "state": episode["state"], "success": bool(episode["success"]),
-            "style": np.array(astuple(style)[:5], dtype=np.float64)}
+            "style": np.array(astuple(style)[:6], dtype=np.float64)}

@@ -1,8 +1,12 @@
 """A scripted pick-and-place expert with per-episode style: approach, descend, grasp, lift, transport
-(straight or via a side waypoint, optionally tilting the wrist), lower, release, retreat.
+(straight or via a side waypoint, with random pauses, some tilting the wrist now and then), lower, release, retreat.
 
 It commands OSC_POSE deltas by proportional control of the end-effector pose, with a per-episode speed
 cap, so demonstrations vary in path, height, speed and wrist tilt for a generative policy to learn.
+Pauses and tilts that come and go matter most: from any point of a transport the data show going on
+and waiting a while (then going on at a new pace), tilted and upright, so the policy's noise can choose
+when to pass a moving obstacle and how to hold the can; without them the future of a transport is fixed
+by the state, and steering the noise has little to choose from.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE, CanSim
 
 GOAL_XY = (0.175, 0.37)  # inside the can's target quadrant of bin 2 (its centre is at the arm's reach limit)
 OPEN, CLOSE = -1.0, 1.0
+TILT_SWITCH = 0.04  # chance per transport step that a tilting style straightens up, or tilts again
 
 
 @dataclass(frozen=True)
@@ -26,6 +31,7 @@ class Style:
     height: float  # transport height (m)
     side: float  # lateral waypoint offset in x during transport (m), 0 = straight
     tilt: float  # wrist tilt (rad) about x during transport, 0 = upright
+    hesitation: float  # chance per transport step of starting a pause, 0 = never
     goal: tuple[float, float]
 
     @staticmethod
@@ -34,6 +40,7 @@ class Style:
                      height=float(rng.uniform(1.0, 1.1)), side=float(rng.choice([0.0, rng.uniform(-0.08, 0.08)])),
                      tilt=float(rng.uniform(0.15, 0.4)) * (1 if rng.random() < 0.5 else -1) if rng.random() < 0.35
                      else 0.0,
+                     hesitation=0.0 if rng.random() < 0.25 else float(rng.uniform(0.02, 0.06)),
                      goal=(GOAL_XY[0] + float(rng.uniform(-0.02, 0.02)), GOAL_XY[1] + float(rng.uniform(-0.02, 0.02))))
 
 
@@ -46,9 +53,12 @@ class CanExpert:
         self.upright: Rotation | None = None
         self.waypoints: list[np.ndarray] = []
         self.done = False
+        self.speed = style.speed
+        self.pause = 0
+        self.tilted = True
 
     def _move(self, sim: CanSim, target: np.ndarray, tilt: float, grip: float) -> np.ndarray:
-        pos = np.clip((target - sim.eef_pos) / POS_SCALE * 2.0, -self.style.speed, self.style.speed)
+        pos = np.clip((target - sim.eef_pos) / POS_SCALE * 2.0, -self.speed, self.speed)
         current = Rotation.from_quat(sim.eef_quat)
         assert self.upright is not None
         wanted = Rotation.from_rotvec([tilt, 0.0, 0.0]) * self.upright
@@ -90,7 +100,10 @@ class CanExpert:
         if self.phase == "transport":
             target = self.waypoints[0]
             progress = np.clip((sim.eef_pos[1] - self.lift_xy[1]) / max(goal[1] - self.lift_xy[1], 1e-6), 0, 1)
-            tilt = s.tilt * np.sin(np.pi * progress)  # tilt up mid-way, upright again over the bin
+            tilt = s.tilt * np.sin(np.pi * progress) * self._tilting()  # up mid-way, upright over the bin
+            if self._hesitates():
+                self.timer -= 1  # waiting does not count toward the stall limit
+                return self._move(sim, sim.eef_pos, tilt, CLOSE)  # no position delta: the arm comes to rest
             stalled = self.timer > 90  # e.g. a goal at the edge of the arm's reach: close enough, go on
             if stalled or self._reached(sim, target, 0.02 if len(self.waypoints) > 1 else 0.012):
                 self.timer = 0
@@ -108,6 +121,27 @@ class CanExpert:
         if self.timer > 15:
             self.done = True
         return self._move(sim, target, 0.0, OPEN)
+
+    def _tilting(self) -> float:
+        """A tilting style straightens up and tilts again at random, so from any wrist pose of a transport
+        the data show the upright way on as well (the policy's noise can choose it)."""
+        if self.style.tilt and self.rng.random() < TILT_SWITCH:
+            self.tilted = not self.tilted
+        return 1.0 if self.tilted else 0.0
+
+    def _hesitates(self) -> bool:
+        """Stop for 4-20 steps now and then during transport, and go on at a new pace afterwards.
+
+        A pause commands zero position deltas rather than a return to where it began: holding a point
+        pulls the arm back after its overshoot, and a policy learnt from that found it could back away
+        from the goal (INSPO did, to keep clear of the sphere, until the time ran out)."""
+        if self.pause == 0 and self.style.hesitation and self.rng.random() < self.style.hesitation:
+            self.pause = int(self.rng.integers(4, 21))
+            self.speed = float(self.rng.uniform(0.5, 1.0))
+        if self.pause == 0:
+            return False
+        self.pause -= 1
+        return True
 
     def _next(self, phase: str) -> None:
         self.phase, self.timer = phase, 0
