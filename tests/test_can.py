@@ -82,8 +82,8 @@ def test_demo_episodes_are_deterministic_and_succeed() -> None:
     np.testing.assert_array_equal(first["action"], second["action"])
     assert first["success"] and first["obs"].shape[1] == OBS_DIM
     # The demonstration shows the retreat after the drop: the last steps open the gripper and rise well clear
-    # of the can (obs: eef position first, the can's position at 9..11).
-    # (obs: eef position first; object state from 9: can-to-eef offset, its quaternion, the can's position 16..18)
+    # of the can (obs: eef position first; object state from 9: can-to-eef offset, its quaternion, the can's
+    # position 16..18).
     assert np.all(first["action"][-5:, 6] < 0) and first["obs"][-1, 2] - first["obs"][-1, 18] > 0.08
 
 
