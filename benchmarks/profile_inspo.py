@@ -17,8 +17,8 @@ from torch.profiler import ProfilerActivity, profile, record_function
 
 import inspo_bench.steer.inspo as inspo_module
 from inspo_bench.bench import record, replay
-from inspo_bench.evaluate import Recipe, Worker
 from inspo_bench.spec import load_suite
+from inspo_bench.worker import Recipe, Worker
 
 
 def main() -> None:

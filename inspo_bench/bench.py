@@ -22,14 +22,14 @@ from typing import Any
 
 import torch
 
+from inspo_bench.episode import play_episode
 from inspo_bench.errors import UserError
-from inspo_bench.evaluate import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker
 from inspo_bench.parallel import imap_unordered
-from inspo_bench.runner import play_episode
 from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, load_suite
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.inspo import InspoSteerer
+from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker
 
 
 @dataclass(frozen=True)
@@ -164,14 +164,13 @@ class PassProbe:
     def _passes(self, ctx: PlanContext) -> tuple[float, float]:
         steerer: InspoSteerer = self.worker.steerer
         ctx = dataclasses.replace(ctx, policy=self.worker.policy)
-        obs = ctx.obs[None].expand(self.np, *ctx.obs.shape)
         tic = time.perf_counter()
         x = self.noise.clone().requires_grad_(True)
-        _, _, total = steerer.evaluate(ctx, obs, x)
+        _, _, total = steerer.evaluate(ctx, x)
         steerer.descend(x, total)
         middle = time.perf_counter()
         with torch.no_grad():
-            steerer.evaluate(ctx, obs, self.noise)
+            steerer.evaluate(ctx, self.noise)
         return middle - tic, time.perf_counter() - middle
 
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:

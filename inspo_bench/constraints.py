@@ -6,12 +6,21 @@ an executed true state violated the constraint (margin 0), so planner and judge 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import torch
 
 from inspo_bench.errors import UserError
+
+
+class Constraint(Protocol):
+    """One deployment-time constraint on the features a task's rollout predicts, (..., S, F) per step."""
+
+    def violation(self, features: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+        """(...) > 0 where violated (by more than `margin` less), in the task's length unit."""
+        ...
 
 
 class Region(Protocol):
@@ -84,7 +93,7 @@ class KeepOut:
         return self.clearance + margin - self.region.signed_distance(points)
 
 
-def total_violation(constraints: list[KeepOut], points: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
+def total_violation(constraints: Sequence[Constraint], points: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
     """Largest violation over all constraints, per point; <= 0 everywhere means feasible."""
     if not constraints:
         return torch.full(points.shape[:-1], -torch.inf, dtype=points.dtype)

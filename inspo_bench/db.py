@@ -8,6 +8,7 @@ partial row.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,7 @@ from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError, Prog
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 
 from inspo_bench.errors import UserError
+from inspo_bench.spec import config_hash as hash_config
 
 DEFAULT_URL = "sqlite:///results/inspo.db"
 SQLITE_TIMEOUT_S = 15.0  # how long a writer waits for a lock before giving up with one line
@@ -153,11 +155,17 @@ def db_error(exc: SQLAlchemyError, url: str) -> UserError:
     return UserError(f"database {safe_url(url)}: {kind}")
 
 
-def get_or_create_run(engine: Engine, config_hash: str, fields: dict[str, Any]) -> Run:
-    """The run of this configuration, created if new; two drivers creating it at once get the same row."""
+def get_or_create_run(engine: Engine, config_hash: str, fields: dict[str, Any],
+                      upgrade: Callable[[dict[str, Any]], dict[str, Any] | None] | None = None) -> Run:
+    """The run of this configuration, created if new; two drivers creating it at once get the same row.
+
+    `upgrade` rewrites a stored config made by an older version of the harness into today's form; a run
+    whose rewritten config hashes to `config_hash` is the same run, adopted under its new hash."""
     for attempt in range(2):
         with Session(engine, expire_on_commit=False) as session:
             run = session.scalars(select(Run).where(Run.config_hash == config_hash)).first()
+            if run is None and upgrade is not None:
+                run = _adopt_legacy(session, config_hash, fields, upgrade)
             if run is None:
                 run = Run(config_hash=config_hash, **fields)
                 session.add(run)
@@ -172,6 +180,16 @@ def get_or_create_run(engine: Engine, config_hash: str, fields: dict[str, Any]) 
                 if attempt:
                     raise
     raise AssertionError("unreachable")
+
+
+def _adopt_legacy(session: Session, config_hash: str, fields: dict[str, Any],
+                  upgrade: Callable[[dict[str, Any]], dict[str, Any] | None]) -> Run | None:
+    for run in session.scalars(select(Run).where(Run.suite == fields["suite"])):
+        new = upgrade(run.config)
+        if new is not None and hash_config(new) == config_hash:
+            run.config_hash, run.config, run.params, run.steerer = config_hash, new, new["params"], new["steerer"]
+            return run
+    return None
 
 
 def finished_scenes(engine: Engine, run_id: int) -> set[int]:

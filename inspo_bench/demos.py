@@ -17,20 +17,16 @@ import numpy as np
 
 from inspo_bench.errors import UserError
 from inspo_bench.parallel import imap_unordered
-from inspo_bench.registry import load_object
-
-DEMO_EPISODES = {"pusht": "inspo_bench.tasks.pusht.demos:demo_episode",
-                 "can": "inspo_bench.tasks.can.demos:demo_episode"}
+from inspo_bench.registry import task_package
 
 
 def _episode(job: tuple[str, int, int]) -> dict[str, Any]:
     task, seed, index = job
-    return load_object(DEMO_EPISODES[task])(seed, index)
+    return task_package(task).demos()(seed, index)
 
 
 def check_request(task: str, episodes: int, workers: int) -> None:
-    if task not in DEMO_EPISODES:
-        raise UserError(f"no expert for task '{task}' (known: {', '.join(DEMO_EPISODES)})")
+    task_package(task).demos()  # one line for an unknown task or one without an expert
     if episodes < 1 or workers < 1:
         raise UserError("--episodes and --workers must be at least 1")
 

@@ -1,8 +1,8 @@
-"""Name -> implementation tables for tasks, scene generators, steerers and policies.
+"""Name -> implementation tables: task packages, steerers, policies and policy kinds.
 
 Entries are import paths, imported on first use, so the CLI starts fast and a missing optional
-dependency only matters to the one who asks for it. A policy may also be named as `module:attr`
-(a callable taking the suite), so researchers can plug in their own without editing this file.
+dependency only matters to the one who asks for it. Every table also takes `module:attr` for a name it
+does not hold, so researchers plug in their own task, steerer or policy without editing this package.
 """
 
 from __future__ import annotations
@@ -13,11 +13,7 @@ from typing import Any
 
 from inspo_bench.errors import UserError
 
-TASKS = {"pusht": "inspo_bench.tasks.pusht.task:PushTTask", "can": "inspo_bench.tasks.can.task:CanTask"}
-SCENE_GENERATORS = {"pusht": "inspo_bench.tasks.pusht.scenes:generate_scene",
-                    "can": "inspo_bench.tasks.can.scenes:generate_scene"}
-RANDOM_STARTS = {"pusht": "inspo_bench.tasks.pusht.scenes:random_start",
-                 "can": "inspo_bench.tasks.can.scenes:random_start"}  # obstacle-free starts (held-out evaluation)
+TASK_PACKAGES = {"pusht": "inspo_bench.tasks.pusht:PACKAGE", "can": "inspo_bench.tasks.can:PACKAGE"}
 STEERERS = {
     "none": "inspo_bench.steer.none:NoSteerer",
     "best_of_n": "inspo_bench.steer.best_of_n:BestOfNSteerer",
@@ -27,6 +23,8 @@ STEERERS = {
 }
 STEERER_ALIASES = {"best-of-n": "best_of_n", "bon": "best_of_n"}
 POLICIES = {"drifting": "inspo_bench.policies.shipped:drifting", "diffusion": "inspo_bench.policies.shipped:diffusion"}
+POLICY_KINDS = {"drifting": "inspo_bench.policies.drifting:DriftingPolicy",
+                "diffusion": "inspo_bench.policies.diffusion:DiffusionPolicy"}
 
 
 def load_object(path: str) -> Any:
@@ -35,21 +33,28 @@ def load_object(path: str) -> Any:
 
 
 def _lookup(table: dict[str, str], kind: str, name: str) -> Any:
-    if name not in table:
-        raise UserError(f"unknown {kind} '{name}' (known: {', '.join(sorted(table)) or 'none yet'})")
-    return load_object(table[name])
+    """A registered name, or `module:attr` for one that is not registered."""
+    if name in table:
+        return load_object(table[name])
+    if ":" in name:
+        try:
+            return load_object(name)
+        except (ImportError, AttributeError) as exc:
+            raise UserError(f"cannot import {kind} '{name}': {exc}") from None
+    raise UserError(f"unknown {kind} '{name}' (known: {', '.join(sorted(table)) or 'none yet'}; "
+                    f"or module:attr)")
 
 
-def task_class(name: str) -> Any:
-    return _lookup(TASKS, "task", name)
+def task_package(name: str) -> Any:
+    """A task's package: registered, or `module:attr` naming a TaskPackage or a Task class."""
+    from inspo_bench.tasks.base import TaskPackage
 
-
-def scene_generator(task: str) -> Callable[[int, int], Any]:
-    return _lookup(SCENE_GENERATORS, "task", task)
-
-
-def random_start(task: str) -> Callable[[Any], tuple[float, ...]]:
-    return _lookup(RANDOM_STARTS, "task for held-out evaluation", task)
+    found = _lookup(TASK_PACKAGES, "task", name)
+    if isinstance(found, TaskPackage):
+        return found
+    if isinstance(found, type):  # a bare Task class: frozen scenes only, no expert
+        return TaskPackage(name=name, task=name, score_label=getattr(found, "score_label", "SR"))
+    raise UserError(f"task '{name}' is neither a TaskPackage nor a Task class")
 
 
 def steerer_class(name: str) -> Any:
@@ -58,9 +63,9 @@ def steerer_class(name: str) -> Any:
 
 def policy_factory(name: str) -> Callable[..., Any]:
     """A registered policy name, or `module:attr` naming a factory `f(suite) -> GenerativePolicy`."""
-    if ":" in name and name not in POLICIES:
-        try:
-            return load_object(name)
-        except (ImportError, AttributeError) as exc:
-            raise UserError(f"cannot import policy '{name}': {exc}") from None
     return _lookup(POLICIES, "policy", name)
+
+
+def policy_kind(name: str) -> Any:
+    """A policy kind's class (it owns its config, loss, sampler and loader)."""
+    return _lookup(POLICY_KINDS, "policy kind", name)

@@ -33,7 +33,7 @@ def frozen_scenes(suite: SuiteSpec, n: int | None = None) -> tuple[list[Scene], 
 
 def _generate_one(job: tuple[str, int, int]) -> Scene:
     task, seed, index = job
-    return registry.scene_generator(task)(seed, index)
+    return registry.task_package(task).scenes()(seed, index)
 
 
 def generated_scenes(task: str, seed: int, n: int, workers: int = 1,
@@ -41,7 +41,7 @@ def generated_scenes(task: str, seed: int, n: int, workers: int = 1,
     """Scenes 0..n-1 of seed `seed` for `task`, generating only those not cached yet."""
     if n < 1:
         raise UserError("--n/--scenes must be at least 1")
-    registry.scene_generator(task)  # fail fast on an unknown task
+    registry.task_package(task).scenes()  # fail fast on an unknown task or one without a generator
     path = cache_dir() / f"{task}-seed{seed}.json"
     cached = _read_cache(path, task, seed)
     missing = [i for i in range(n) if i not in cached]

@@ -19,7 +19,7 @@ from inspo_bench.constraints import Region, region_from_dict
 from inspo_bench.errors import UserError
 
 if TYPE_CHECKING:
-    from inspo_bench.tasks.base import Task
+    from inspo_bench.tasks.base import Task, TaskPackage
 
 SUITES_DIR = Path(__file__).resolve().parent.parent / "suites"
 
@@ -97,12 +97,15 @@ class SuiteSpec:
             semantic["violation_unit"] = self.violation_unit
         return semantic
 
-    def make_task(self) -> Task:
-        """The suite's task object (one simulator), built from its [options]."""
+    def package(self) -> TaskPackage:
         from inspo_bench import registry
 
+        return registry.task_package(self.task)
+
+    def make_task(self) -> Task:
+        """The suite's task object (one simulator), built from its [options]."""
         try:
-            return registry.task_class(self.task)(self.obs, self.horizons.predict, **self.options)
+            return self.package().task_class()(self.obs, self.horizons.predict, **self.options)
         except TypeError as exc:
             raise UserError(f"suite '{self.name}': bad [options] for task '{self.task}': {exc}") from None
 

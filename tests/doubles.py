@@ -4,10 +4,21 @@ from __future__ import annotations
 
 import torch
 
+from inspo_bench.features import Feature, ObsHistory
+from inspo_bench.policies.base import PolicySpec
 from inspo_bench.spec import SuiteSpec
 
+PUSHT_STATE = (Feature("state", "state", (18,)),)
 
-class ToyPolicy:
+
+class StatePolicy:
+    """Conditions on the last Push-T state vector as it is (no learned encoder)."""
+
+    def encode(self, obs: ObsHistory) -> torch.Tensor:
+        return obs["state"][:, -1]
+
+
+class ToyPolicy(StatePolicy):
     """A deterministic map from noise to a chunk: walk from the agent towards the block, plus noise."""
 
     name = "toy"
@@ -15,12 +26,15 @@ class ToyPolicy:
     digest = "toy-policy-v1"
 
     def __init__(self, suite: SuiteSpec, fail_on_x_below: float | None = None) -> None:
-        self.noise_shape = (suite.horizons.predict, 2)
+        hz = suite.horizons
+        self.spec = PolicySpec(PUSHT_STATE, hz.observe, hz.predict, 2)
+        self.noise_shape = (hz.predict, 2)
         self.fail_on_x_below = fail_on_x_below
 
-    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        agent = obs[:, -1, :2]
-        block = obs[:, -1, 2:].reshape(obs.shape[0], 8, 2).mean(1)
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        cond = cond.expand(len(noise), -1)
+        agent = cond[:, :2]
+        block = cond[:, 2:].reshape(cond.shape[0], 8, 2).mean(1)
         if self.fail_on_x_below is not None and float(agent[0, 0]) < self.fail_on_x_below:
             raise RuntimeError("toy policy refuses this scene")
         steps = torch.linspace(1.0 / noise.shape[1], 1.0, noise.shape[1])[None, :, None]
@@ -36,7 +50,7 @@ def failing_policy(suite: SuiteSpec) -> ToyPolicy:
     return ToyPolicy(suite, fail_on_x_below=250.0)
 
 
-class LinePolicy:
+class LinePolicy(StatePolicy):
     """Differentiable double: a straight walk to (400, 256) from the agent, bent by the noise."""
 
     name = "line"
@@ -44,10 +58,11 @@ class LinePolicy:
     digest = "line-policy-v1"
 
     def __init__(self, horizon: int = 16) -> None:
+        self.spec = PolicySpec(PUSHT_STATE, 2, horizon, 2)
         self.noise_shape = (horizon, 2)
 
-    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        agent = obs[:, -1, :2]
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        agent = cond.expand(len(noise), -1)[:, :2]
         goal = torch.tensor([400.0, 256.0])
         ramp = torch.linspace(1.0 / noise.shape[1], 1.0, noise.shape[1])[None, :, None]
         bend = 25.0 * noise.mean(dim=1, keepdim=True)  # one lateral offset per chunk, smooth in time
@@ -64,8 +79,8 @@ class NanPolicy(LinePolicy):
         super().__init__()
         self.everywhere = everywhere
 
-    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
-        chunk = super().sample(obs, noise)
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        chunk = super().sample(cond, noise)
         broken = torch.ones(len(noise), dtype=torch.bool) if self.everywhere else noise[:, 0, 0] > 0
         return torch.where(broken[:, None, None], torch.full_like(chunk, torch.nan), chunk)
 
@@ -79,7 +94,7 @@ class CrashOncePolicy(ToyPolicy):
 
     name = "crash-once"
 
-    def sample(self, obs: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         import os
         from pathlib import Path
 
@@ -87,7 +102,7 @@ class CrashOncePolicy(ToyPolicy):
         if not marker.exists():
             marker.write_text(str(os.getpid()))
             os._exit(1)
-        return super().sample(obs, noise)
+        return super().sample(cond, noise)
 
 
 def crash_once_policy(suite: SuiteSpec) -> CrashOncePolicy:

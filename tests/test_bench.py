@@ -19,9 +19,9 @@ from inspo_bench.bench import (
     run_benchmark,
     stage_count,
 )
-from inspo_bench.evaluate import Recipe, Worker
 from inspo_bench.report import benchmark
 from inspo_bench.spec import load_suite
+from inspo_bench.worker import Recipe, Worker
 
 
 def test_percentile_interpolates() -> None:

@@ -30,7 +30,7 @@ def task() -> CanTask:
 
 def test_reset_places_the_can_and_observes_23_numbers(task: CanTask) -> None:
     task.reset(SCENE)
-    assert task.observation().shape == (OBS_DIM,)
+    assert task.observation()["state"].shape == (OBS_DIM,)
     assert np.allclose(task.sim.can_pos[:2], (0.1, -0.25), atol=1e-3)
     assert task.tilt() < math.radians(1)
 
@@ -132,7 +132,7 @@ def test_a_trial_starts_the_same_whatever_was_played_before(task: CanTask) -> No
     for _ in range(30):  # leave the arm, the gripper state and robosuite's observation cache elsewhere
         task.step(np.array([0.5, 0.3, -0.4, 0.2, 0.0, 0.1, 0.7]))
     task.reset(SCENE)
-    np.testing.assert_array_equal(task.observation(), first)
+    np.testing.assert_array_equal(task.observation()["state"], first["state"])
 
 
 @pytest.mark.parametrize("steerer", ["none", "best_of_n", "projection", "guided", "inspo"])
@@ -140,6 +140,7 @@ def test_every_steerer_plans_a_can_step_with_the_obstacle_in_the_way(task: CanTa
     """Each steerer plans a context whose sphere sits on the end effector (projection once failed here on
     float64 chunks) and returns finite 7-D actions."""
     from inspo_bench import registry
+    from inspo_bench.features import stack_history
     from inspo_bench.steer.base import PlanContext
 
     suite = load_suite("can")
@@ -148,7 +149,7 @@ def test_every_steerer_plans_a_can_step_with_the_obstacle_in_the_way(task: CanTa
     task.reset(SCENE)
     task.path = type(task.path)(0.05, tuple(task.sim.eef_pos), (0.0, 0.0, 0.0), 40.0)
     try:
-        obs = torch.as_tensor(np.stack([task.observation()] * suite.horizons.observe))
+        obs = stack_history(task.features, [task.observation()] * suite.horizons.observe)
         ctx = PlanContext(policy=policy, obs=obs, predict=task.predictor(), constraints=task.constraints,
                           margin=suite.plan_margin, execute=suite.horizons.execute,
                           generator=torch.Generator().manual_seed(0), bounds=(task.action_low, task.action_high),

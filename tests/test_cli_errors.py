@@ -24,7 +24,7 @@ TOY = "doubles:toy_policy"
     (("table", "--format", "pdf"), "--format must be one of"),
     (("table",), "no finished episodes"),
     (("show", "7"), "no run 7"),
-    (("demos", "nowhere", "--episodes", "1"), "no expert for task 'nowhere'"),
+    (("demos", "nowhere", "--episodes", "1"), "unknown task 'nowhere'"),
     (("run", "--suite", "smoke", "--policy", TOY, "--executor", "dask"), "--executor must be one of local, ray"),
     (("bench", "--np-sweep", "8,x"), "--np-sweep wants numbers separated by commas"),
     (("bench", "--workers", "1,1.5"), "--workers wants integers"),
@@ -77,7 +77,7 @@ def _suite_with_steerer_defaults(where: Path, table: str) -> Path:
 
 
 def test_suite_steerer_defaults_apply_and_flags_win(isolated: Path) -> None:
-    from inspo_bench.evaluate import Recipe, Worker
+    from inspo_bench.worker import Recipe, Worker
 
     suite = _suite_with_steerer_defaults(isolated, "[steerers.inspo]\nlambda_c = 4.0\neta = 2.0\n")
     tuned = Worker(Recipe(str(suite), "inspo", {"np": 4}, TOY)).steerer.params()
@@ -90,7 +90,7 @@ def test_suite_steerer_defaults_apply_and_flags_win(isolated: Path) -> None:
 @pytest.mark.parametrize("table, message", [
     ("[steerers.magic]\nx = 1\n", "unknown steerer 'magic' under 'steerers'"),
     ("[steerers]\ninspo = 3\n", "one table per steerer"),
-    ("[steerers.inspo]\nwarp = 9\n", "does not take that parameter"),
+    ("[steerers.inspo]\nwarp = 9\n", "has no parameter 'warp'"),
     ("[steerers.inspo]\neta = -1.0\n", "--eta must be a positive finite number"),
 ])
 def test_bad_suite_steerer_defaults_are_one_line_errors(cli, isolated: Path, table: str, message: str) -> None:

@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from inspo_bench.errors import UserError
-from inspo_bench.policies.base import GenerativePolicy
+from inspo_bench.features import Feature
+from inspo_bench.policies.base import GenerativePolicy, GuidablePolicy, PolicySpec
 from inspo_bench.policies.checkpoint import build_net, load_checkpoint, save_checkpoint
 from inspo_bench.policies.diffusion import DiffusionPolicy
 from inspo_bench.policies.drifting import DriftingPolicy
@@ -17,6 +18,7 @@ from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.schedule import Schedule, squaredcos_cap_v2
 
 CONFIG = {"action_dim": 2, "obs_dim": 18, "observe": 2, "predict": 16, "down_dims": [16, 32], "step_embed_dim": 32}
+SPEC = PolicySpec((Feature("state", "state", (18,)),), 2, 16, 2)
 
 
 def _saved(tmp_path: Path, kind: str) -> Path:
@@ -25,7 +27,7 @@ def _saved(tmp_path: Path, kind: str) -> Path:
     obs_norm = MinMax(torch.zeros(18), torch.full((18,), 512.0))
     act_norm = MinMax(torch.zeros(2), torch.full((2,), 512.0))
     path = tmp_path / f"{kind}.pt"
-    save_checkpoint(path, kind, CONFIG, net, obs_norm, act_norm)
+    save_checkpoint(path, kind, CONFIG, net, obs_norm, act_norm, SPEC.to_dict())
     return path
 
 
@@ -40,9 +42,10 @@ def test_normalizer_round_trip_and_range() -> None:
 def test_drifting_policy_protocol_and_noise_gradients(tmp_path: Path) -> None:
     policy = DriftingPolicy.load(_saved(tmp_path, "drifting"))
     assert isinstance(policy, GenerativePolicy) and policy.nfe == 1 and len(policy.digest) == 64
-    obs = torch.rand(3, 2, 18) * 512
+    assert policy.spec == SPEC and not isinstance(policy, GuidablePolicy)
+    cond = policy.encode({"state": torch.rand(3, 2, 18) * 512})
     noise = torch.randn(3, *policy.noise_shape, requires_grad=True)
-    actions = policy.sample(obs, noise)
+    actions = policy.sample(cond, noise)
     assert actions.shape == (3, 15, 2)  # from chunk index T_o - 1 on
     actions.sum().backward()
     assert noise.grad is not None and noise.grad.abs().sum() > 0
@@ -51,20 +54,40 @@ def test_drifting_policy_protocol_and_noise_gradients(tmp_path: Path) -> None:
 
 def test_diffusion_samplers_are_deterministic_functions_of_their_noise(tmp_path: Path) -> None:
     path = _saved(tmp_path, "diffusion")
-    obs = torch.rand(2, 2, 18) * 512
+    obs = {"state": torch.rand(2, 2, 18) * 512}
     for nfe in (100, 10):
-        policy = DiffusionPolicy.load(path, nfe)
-        assert policy.nfe == nfe
+        policy = DiffusionPolicy.load(path, nfe=nfe)
+        assert policy.nfe == nfe and isinstance(policy, GuidablePolicy)
         noise = torch.randn(2, *policy.noise_shape, generator=torch.Generator().manual_seed(3))
         with torch.no_grad():
-            a, b = policy.sample(obs, noise), policy.sample(obs, noise.clone())
+            cond = policy.encode(obs)
+            a, b = policy.sample(cond, noise), policy.sample(cond, noise.clone())
         assert a.shape == (2, 15, 2) and torch.equal(a, b)
         assert (a >= -1e-3).all() and (a <= 512 + 1e-3).all()  # clipped samples stay in the data range
-    calls = []
-    DiffusionPolicy.load(path, 10).sample(obs, torch.randn(2, 16, 2), guidance=lambda x, e, t: calls.append(t) or e)
-    assert calls == Schedule().timesteps(10) and len(calls) == 10
+    guided = DiffusionPolicy.load(path, nfe=10)
+    recorder = _RecordingGuide()
+    unguided = guided.sample(guided.encode(obs), torch.ones(2, 16, 2))
+    steered = guided.sample_guided(guided.encode(obs), torch.ones(2, 16, 2), recorder)
+    assert recorder.calls == len(Schedule().timesteps(10)) == 10  # asked once per denoising step
+    assert recorder.shapes == {(2, 15, 2)}  # the predicted clean chunk, in world units from the current step
+    assert not torch.allclose(unguided, steered)  # the gradient moved the samples
     with pytest.raises(UserError):
-        DiffusionPolicy.load(path, 7)
+        DiffusionPolicy.load(path, nfe=7)
+
+
+class _RecordingGuide:
+    """Pushes every clean action towards +x; records how often and with what it is asked."""
+
+    strength = 5.0
+
+    def __init__(self) -> None:
+        self.calls, self.shapes = 0, set()
+
+    def gradient(self, x: torch.Tensor, clean: torch.Tensor) -> torch.Tensor:
+        self.calls += 1
+        self.shapes.add(tuple(clean.shape))
+        (grad,) = torch.autograd.grad(-clean[..., 0].sum(), x)
+        return grad
 
 
 def test_schedule_matches_squaredcos_cap_v2() -> None:

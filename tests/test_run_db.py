@@ -9,7 +9,7 @@ import pytest
 from rows import assert_rows_equal
 from sqlalchemy import create_engine, text
 
-from inspo_bench import evaluate
+from inspo_bench import runs
 
 TOY = "doubles:toy_policy"
 
@@ -53,7 +53,7 @@ def test_shipped_policy_gives_identical_episodes_serial_and_pooled(cli, isolated
 
 def test_interrupted_run_resumes_with_no_duplicate_and_no_missing_episode(cli, isolated: Path,
                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
-    original = evaluate.db.write_episode
+    original = runs.db.write_episode
     calls = {"n": 0}
 
     def write_then_interrupt(*args, **kwargs):
@@ -62,7 +62,7 @@ def test_interrupted_run_resumes_with_no_duplicate_and_no_missing_episode(cli, i
         if calls["n"] == 1:
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(evaluate.db, "write_episode", write_then_interrupt)
+    monkeypatch.setattr(runs.db, "write_episode", write_then_interrupt)
     code, _, err = cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "3")
     assert code == 130 and "resume" in err
     assert _rows(isolated / "test.db", "select status from runs") == [("interrupted",)]
@@ -96,7 +96,7 @@ def test_nominal_run_is_a_separate_run_with_constraints_off(cli, isolated: Path)
 def test_locked_database_is_one_line_and_exit_2(cli, isolated: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     path = isolated / "locked.db"
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1", "--db", f"sqlite:///{path}")[0] == 0
-    monkeypatch.setattr(evaluate.db, "SQLITE_TIMEOUT_S", 0.2)
+    monkeypatch.setattr(runs.db, "SQLITE_TIMEOUT_S", 0.2)
     holder = sqlite3.connect(path)
     holder.execute("BEGIN EXCLUSIVE")
     try:

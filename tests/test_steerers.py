@@ -9,6 +9,7 @@ from doubles import LinePolicy
 
 from inspo_bench.constraints import Circle, total_violation
 from inspo_bench.errors import UserError
+from inspo_bench.features import stack_history
 from inspo_bench.spec import Scene, load_suite
 from inspo_bench.steer.base import PlanContext
 from inspo_bench.steer.best_of_n import BestOfNSteerer
@@ -24,7 +25,7 @@ def _context(seed: int = 0) -> tuple[PlanContext, PushTTask]:
     suite = load_suite("pusht")
     task = PushTTask("state", 16)
     task.reset(SCENE)
-    obs = torch.as_tensor(np.stack([task.observation()] * 2), dtype=torch.float32)
+    obs = stack_history(task.features, [task.observation()] * 2)
     ctx = PlanContext(LinePolicy(), obs, task.predictor(), task.constraints, suite.plan_margin, 8,
                       torch.Generator().manual_seed(seed), (0.0, 512.0))
     return ctx, task
@@ -37,7 +38,7 @@ def _exec_violation(ctx: PlanContext, actions: np.ndarray) -> float:
 
 def test_unsteered_line_violates() -> None:
     ctx, _ = _context()
-    straight = ctx.policy.sample(ctx.obs[None], torch.zeros(1, 16, 2))[0].detach().numpy()
+    straight = ctx.policy.sample(ctx.cond, torch.zeros(1, 16, 2))[0].detach().numpy()
     assert _exec_violation(ctx, straight) > 10
 
 
@@ -68,7 +69,7 @@ def test_best_of_n_executes_the_lowest_cost_sample() -> None:
     ctx, _ = _context()
     plan = BestOfNSteerer(n=16).plan(ctx)
     noise = torch.randn((16, 16, 2), generator=torch.Generator().manual_seed(0))
-    actions = ctx.policy.sample(ctx.obs[None].expand(16, 2, 18), noise).detach()
+    actions = ctx.policy.sample(ctx.cond, noise).detach()
     cost = chunk_cost(ctx, actions, 0.05).constraint + noise_regularizer(noise)
     np.testing.assert_allclose(plan.actions, actions[int(cost.argmin())].numpy(), rtol=1e-6)
 
@@ -89,16 +90,16 @@ def test_feasible_on_chunk_also_judges_the_steps_after_the_execution_chunk() -> 
     suite = load_suite("pusht")
     task = PushTTask("state", 16)
     task.reset(Scene(0, 7, (100.0, 256.0, 256.0, 420.0, 0.0), (Circle((360.0, 256.0), 20.0),)))
-    obs = torch.as_tensor(np.stack([task.observation()] * 2), dtype=torch.float32)
+    obs = stack_history(task.features, [task.observation()] * 2)
     ctx = PlanContext(LinePolicy(), obs, task.predictor(), task.constraints, suite.plan_margin, 8,
                       torch.Generator().manual_seed(0), (0.0, 512.0))
-    cost = chunk_cost(ctx, ctx.policy.sample(ctx.obs[None], torch.zeros(1, 16, 2)), 0.05)
+    cost = chunk_cost(ctx, ctx.policy.sample(ctx.cond, torch.zeros(1, 16, 2)), 0.05)
     assert float(cost.exec_violation[0]) <= 0 < float(cost.chunk_violation[0])
     on_execute = InspoSteerer(np=4, kmin=2, kmax=6, eta=1e-6).plan(ctx)
     on_chunk = InspoSteerer(np=4, kmin=2, kmax=6, eta=1e-6, feasible_on="chunk").plan(ctx)
     assert on_execute.info["feasible"] and on_execute.info["iterations"] == 2
     assert not on_chunk.info["feasible"] and on_chunk.info["iterations"] == 6
-    assert "feasible_on" not in InspoSteerer().params()  # the default keeps earlier runs' identity
+    assert InspoSteerer().params()["feasible_on"] == "execute"  # every parameter identifies the run
     with pytest.raises(UserError):
         InspoSteerer(feasible_on="later")
 

@@ -18,13 +18,13 @@ CHECKPOINT_DIR = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
 def save_checkpoint(path: Path, kind: str, config: dict[str, Any], net: torch.nn.Module,
-                    obs_norm: MinMax, act_norm: MinMax) -> str:
-    """Write atomically; returns the file's sha256."""
+                    obs_norm: MinMax, act_norm: MinMax, spec: dict[str, Any]) -> str:
+    """Write atomically; returns the file's sha256. `spec` is the policy's PolicySpec as a dict."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     torch.save({"kind": kind, "config": config, "state_dict": {k: v.detach().clone() for k, v in
                                                                net.state_dict().items()},
-                "obs_norm": obs_norm.state(), "act_norm": act_norm.state()}, tmp)
+                "obs_norm": obs_norm.state(), "act_norm": act_norm.state(), "spec": spec}, tmp)
     tmp.replace(path)
     return hashlib.sha256(path.read_bytes()).hexdigest()
 

@@ -2,23 +2,25 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+from inspo_bench import registry
 from inspo_bench.errors import UserError
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR
-from inspo_bench.policies.diffusion import DiffusionPolicy
-from inspo_bench.policies.drifting import DriftingPolicy
 from inspo_bench.spec import SuiteSpec
 
 
-def _checkpoint(suite: SuiteSpec, name: str):
+def shipped(suite: SuiteSpec, name: str, **options: Any) -> Any:
+    """The suite's checkpoint called `name`, loaded by the policy kind of that name."""
     if name not in suite.policies:
         raise UserError(f"suite '{suite.name}' ships no '{name}' policy (it has: "
                         f"{', '.join(suite.policies) or 'none'})")
-    return CHECKPOINT_DIR / suite.policies[name]
+    return registry.policy_kind(name).load(CHECKPOINT_DIR / suite.policies[name], **options)
 
 
-def drifting(suite: SuiteSpec) -> DriftingPolicy:
-    return DriftingPolicy.load(_checkpoint(suite, "drifting"))
+def drifting(suite: SuiteSpec) -> Any:
+    return shipped(suite, "drifting")
 
 
-def diffusion(suite: SuiteSpec, nfe: int = 100) -> DiffusionPolicy:
-    return DiffusionPolicy.load(_checkpoint(suite, "diffusion"), nfe)
+def diffusion(suite: SuiteSpec, nfe: int = 100) -> Any:
+    return shipped(suite, "diffusion", nfe=nfe)

@@ -1,7 +1,8 @@
-"""Training of the Drifting and Diffusion policies on expert demonstrations, with EMA and evaluation.
+"""Training of any policy kind on expert demonstrations, with EMA and evaluation.
 
-Both policies share backbone, data windows and normalization. The budget is wall time or steps;
-the learning rate follows a cosine over whichever budget runs out first. Evaluation rollouts use the
+The kind (`registry.POLICY_KINDS`) owns its network's loss and its own TrainOptions; everything else is
+shared: data windows, normalization, the optimizer, EMA, held-out evaluation and the card. The budget is
+wall time or steps; the learning rate follows a cosine over whichever budget runs out first. Evaluation rollouts use the
 EMA weights on held-out starts (never the benchmark scenes), constraints off.
 """
 
@@ -13,24 +14,21 @@ import math
 import statistics
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from inspo_bench import registry
 from inspo_bench.errors import UserError
-from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, build_net, load_checkpoint, save_checkpoint
+from inspo_bench.policies.base import PolicySpec
+from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint, save_checkpoint
 from inspo_bench.policies.data import load_windows
-from inspo_bench.policies.diffusion import DiffusionPolicy
-from inspo_bench.policies.drifting import DriftingPolicy
-from inspo_bench.policies.drifting_loss import drifting_loss
 from inspo_bench.policies.normalize import MinMax
-from inspo_bench.policies.schedule import Schedule
 from inspo_bench.spec import Scene, derive_seed, load_suite
 
-KINDS = ("drifting", "diffusion")
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 
 
@@ -42,9 +40,8 @@ class TrainConfig:
     dataset: str = ""
     minutes: float = 30.0
     max_steps: int = 1_000_000
-    batch: int = 64  # observations per step (Drifting generates `group` chunks for each)
-    group: int = 8  # G: generated chunks per observation (Drifting)
-    grouping: str = "timestep"  # Drifting: one group per (observation, timestep) or per observation ("chunk")
+    batch: int = 64  # observations per step
+    options: dict[str, Any] = field(default_factory=dict)  # the policy kind's own TrainOptions
     lr: float = 3e-4
     down_dims: tuple[int, ...] = (64, 128, 256)
     eval_every: int = 1000
@@ -76,9 +73,7 @@ class EMA:
 
 def heldout_scenes(task: str, n: int) -> list[Scene]:
     """Obstacle-free starts drawn apart from demonstrations and benchmark scenes."""
-    from inspo_bench import registry
-
-    random_start = registry.random_start(task)  # one-line error for a task without held-out starts
+    random_start = registry.task_package(task).random_start()  # one line for a task without held-out starts
     scenes = []
     for i in range(n):
         start = random_start(np.random.default_rng(derive_seed(f"{task}-heldout", i)))
@@ -88,7 +83,7 @@ def heldout_scenes(task: str, n: int) -> list[Scene]:
 
 def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene]) -> float:
     """Mean task score of the unsteered policy over obstacle-free scenes."""
-    from inspo_bench.runner import play_episode
+    from inspo_bench.episode import play_episode
     from inspo_bench.steer.none import NoSteerer
 
     suite = load_suite(suite_name)
@@ -120,52 +115,52 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
     return record, MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"])
 
 
+def kind_options(kind_cls: Any, options: dict[str, Any]) -> Any:
+    """The kind's TrainOptions from `options`; an option the kind does not take is a one-line error."""
+    try:
+        return kind_cls.TrainOptions(**options)
+    except TypeError:
+        known = ", ".join(f.name for f in fields(kind_cls.TrainOptions)) or "none"
+        raise UserError(f"policy kind '{kind_cls.kind}' takes no option among {sorted(options)} "
+                        f"(its options: {known})") from None
+
+
 def train(cfg: TrainConfig, out: Path | None = None,
           on_log: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    if cfg.kind not in KINDS:
-        raise UserError(f"unknown policy kind '{cfg.kind}' (known: {', '.join(KINDS)})")
-    if cfg.grouping not in ("timestep", "chunk") or cfg.group < 2 or cfg.batch < 1 or cfg.minutes <= 0:
-        raise UserError("need --grouping timestep|chunk, --group >= 2, --batch >= 1, --minutes > 0")
+    kind_cls = registry.policy_kind(cfg.kind)
+    options = kind_options(kind_cls, cfg.options)
+    if cfg.batch < 1 or cfg.minutes <= 0:
+        raise UserError("need --batch >= 1 and --minutes > 0")
     suite_name = f"{cfg.task}" if cfg.obs == "state" else f"{cfg.task}_{cfg.obs}"
     suite = load_suite(suite_name)
     hz = suite.horizons
     dataset = Path(cfg.dataset) if cfg.dataset else DATA_DIR / f"{cfg.task}_demos.npz"
     windows = load_windows(dataset, hz.observe, hz.predict)
     torch.manual_seed(cfg.seed)
+    spec = PolicySpec(suite.make_task().features, hz.observe, hz.predict, windows.actions.shape[-1])
     net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": windows.obs.shape[-1], "observe": hz.observe,
                "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64}
-    net = build_net(net_cfg)
+    obs_norm, act_norm = MinMax.fit(windows.obs), MinMax.fit(windows.actions)
+    policy = kind_cls.untrained(spec, net_cfg, obs_norm, act_norm)
     init: dict[str, Any] | None = None
     if cfg.init:  # keep the normalization the weights were trained under
-        init, obs_norm, act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, net)
-    else:
-        obs_norm, act_norm = MinMax.fit(windows.obs), MinMax.fit(windows.actions)
-    actions = act_norm.normalize(windows.actions)
+        init, policy.obs_norm, policy.act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, policy.net)
+    net = policy.net
+    actions = policy.act_norm.normalize(windows.actions)
+    conds = {"state": windows.obs}
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
     optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)
-    schedule = Schedule()
     out = out or CHECKPOINT_DIR / f"{suite_name}_{cfg.kind}.pt"
 
     def as_policy(model: torch.nn.Module) -> Any:
-        if cfg.kind == "drifting":
-            return DriftingPolicy(model, obs_norm, act_norm, hz.observe, hz.predict, net_cfg["action_dim"], "training")
-        return DiffusionPolicy(model, obs_norm, act_norm, hz.observe, hz.predict, net_cfg["action_dim"], "training")
+        return kind_cls(model, policy.obs_norm, policy.act_norm, spec, "training")
+
+    def save() -> str:
+        return save_checkpoint(out, cfg.kind, net_cfg, ema.shadow, policy.obs_norm, policy.act_norm, spec.to_dict())
 
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
-        obs, target = windows.obs[idx], actions[idx]
-        if cfg.kind == "diffusion":
-            t = torch.randint(0, schedule.steps, (len(idx),))
-            noise = torch.randn_like(target)
-            cond = obs_norm.normalize(obs).flatten(1)
-            return torch.nn.functional.mse_loss(net(schedule.add_noise(target, noise, t).float(), t, cond), noise)
-        g = cfg.group
-        gen = as_policy(net).generate(obs.repeat_interleave(g, 0), torch.randn(len(idx) * g, *target.shape[1:]))
-        gen = gen.view(len(idx), g, *target.shape[1:])
-        if cfg.grouping == "timestep":
-            dim = target.shape[2]
-            return drifting_loss(gen.permute(0, 2, 1, 3).reshape(-1, g, dim), target.reshape(-1, 1, dim))
-        return drifting_loss(gen.flatten(2), target.flatten(1)[:, None])
+        return policy.loss(policy.encode({k: v[idx] for k, v in conds.items()}), actions[idx], options)
 
     evals: list[dict[str, float]] = []
     held = heldout_scenes(cfg.task, max(cfg.eval_episodes, cfg.final_eval_episodes))
@@ -188,16 +183,17 @@ def train(cfg: TrainConfig, out: Path | None = None,
         if cfg.eval_every and step % cfg.eval_every == 0:
             record["eval_score"] = evaluate_policy(as_policy(ema.shadow), suite_name, held[: cfg.eval_episodes])
             evals.append({"step": step, "score": record["eval_score"]})
-            save_checkpoint(out, cfg.kind, net_cfg, ema.shadow, obs_norm, act_norm)  # progress survives
+            save()  # progress survives
         if on_log is not None:
             on_log(record)
     seconds = time.perf_counter() - start
-    digest = save_checkpoint(out, cfg.kind, net_cfg, ema.shadow, obs_norm, act_norm)
+    digest = save()
     final = evaluate_policy(as_policy(ema.shadow), suite_name, held[: cfg.final_eval_episodes])
     card = {"checkpoint": out.name, "sha256": digest, "kind": cfg.kind, "command": cfg.command,
             "data": {"path": dataset.name, "sha256": windows.digest, "episodes": windows.episodes,
                      "windows": len(actions)},
-            "steps": step, "seconds": round(seconds, 1), "parameters": params, "config": asdict(cfg),
+            "steps": step, "seconds": round(seconds, 1), "parameters": params,
+            "config": {**asdict(cfg), "options": asdict(options)}, "spec": spec.to_dict(),
             "evals": evals, **({"init": init} if init else {}),
             "heldout_score": {"episodes": cfg.final_eval_episodes, "mean_task_score": final},
             "torch": torch.__version__}

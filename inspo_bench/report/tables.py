@@ -14,12 +14,36 @@ from sqlalchemy import select
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
+from inspo_bench import registry
 from inspo_bench.db import Episode, Run
+from inspo_bench.errors import UserError
+from inspo_bench.steer.config import declared
 
 FORMATS = ("rich", "markdown", "latex", "csv")
-METHOD_LABELS = {"best_of_n": "Best-of-N", "projection": "Action Projection", "guided": "Guided Diffusion",
-                 "inspo": "INSPO"}
-PARAM_LABELS = {"np": "N_p", "w": "w", "n": "N"}
+
+
+def steerer_info(steerer: str) -> Any:
+    """The steerer's class (its label, table order and config), or None for one that no longer imports."""
+    try:
+        return registry.steerer_class(steerer)
+    except UserError:
+        return None
+
+
+def param_columns(steerer: str) -> dict[str, str]:
+    """Parameter name -> its label in the Param. column, as the steerer's config declares."""
+    found = steerer_info(steerer)
+    if found is None or not hasattr(found, "Config"):
+        return {}
+    return {f.name: f.metadata["column"] for f in declared(found.Config) if f.metadata.get("column")}
+
+
+def score_label(task: str) -> str:
+    """The task package's score column: Score (continuous) or SR (success rate)."""
+    try:
+        return registry.task_package(task).score_label
+    except UserError:
+        return "Score"
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -34,14 +58,18 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def method_label(steerer: str, policy: str) -> str:
-    if steerer == "none":
+    """The steerer's label; an unsteered row is named after its policy ("Drifting Policy")."""
+    found = steerer_info(steerer)
+    label = getattr(found, "label", steerer)
+    if label == "Policy":
         return f"{policy.split(':')[-1].replace('_', ' ').title()} Policy"
-    return METHOD_LABELS.get(steerer, steerer)
+    return label
 
 
-def param_label(params: dict[str, Any]) -> str:
-    shown = [f"{PARAM_LABELS.get(k, k)}={v:g}" if isinstance(v, float) else f"{PARAM_LABELS.get(k, k)}={v}"
-             for k, v in sorted(params.items()) if k in PARAM_LABELS]
+def param_label(steerer: str, params: dict[str, Any]) -> str:
+    columns = param_columns(steerer)
+    shown = [f"{columns[k]}={v:g}" if isinstance(v, float) else f"{columns[k]}={v}"
+             for k, v in sorted(params.items()) if k in columns]
     return ", ".join(shown) or "--"
 
 
@@ -103,8 +131,9 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
         rows.append({
             "run_id": int(run["id"]), "suite": run["suite"], "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
-            "_param_key": _param_key(run["params"]),
-            "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["params"]),
+            "_param_key": _param_key(run["steerer"], run["params"]),
+            "_order": getattr(steerer_info(run["steerer"]), "order", 9),
+            "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
             "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
             "score": float(group["score"].mean()),
             "nominal": nominal.get(same_policy(run), math.nan) if run["steerer"] == "none" else math.nan,
@@ -115,16 +144,15 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
         })
     if not rows:  # e.g. only nominal runs so far: nothing to show rows for
         return pd.DataFrame()
-    order = {"none": 0, "guided": 1, "best_of_n": 2, "projection": 3, "inspo": 4}
     frame = pd.DataFrame(rows)
-    frame["_order"] = frame["steerer"].map(order).fillna(9)
     return frame.sort_values(["suite", "_order", "policy", "nfe", "_param_key", "param"]).drop(
         columns=["_order", "_param_key"])
 
 
-def _param_key(params: dict[str, Any]) -> float:
+def _param_key(steerer: str, params: dict[str, Any]) -> float:
     """Sort sweeps numerically (N_p 8 < 16 < 32), not as text."""
-    values = [v for k, v in sorted(params.items()) if k in PARAM_LABELS and isinstance(v, int | float)]
+    columns = param_columns(steerer)
+    values = [v for k, v in sorted(params.items()) if k in columns and isinstance(v, int | float)]
     return float(values[0]) if values else 0.0
 
 

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
 import torch
 
-from inspo_bench.constraints import KeepOut
+from inspo_bench.constraints import Constraint
+from inspo_bench.features import ObsHistory
 from inspo_bench.policies.base import GenerativePolicy
 
 
@@ -18,14 +20,21 @@ class PlanContext:
     """Everything one planning call may use; task-specific state hides inside `predict`."""
 
     policy: GenerativePolicy
-    obs: torch.Tensor  # (T_o, *obs_shape) observation history, oldest first
-    predict: Callable[[torch.Tensor], torch.Tensor]  # chunks (B, T, A) -> constrained points (B, T, S, 2)
-    constraints: list[KeepOut]
+    obs: ObsHistory  # per feature, (1, T_o, *shape): the observation history, oldest first
+    predict: Callable[[torch.Tensor], torch.Tensor]  # chunks (B, T, A) -> constrained features (B, T, S, F)
+    constraints: Sequence[Constraint]
     margin: float  # planning safety margin added to every constraint
     execute: int  # T_e, the actions that will actually run
     generator: torch.Generator  # the episode's noise stream (seeded from the scene)
     bounds: tuple[float, float] = (-np.inf, np.inf)  # box limits of every action coordinate
     violation_unit: float = 1.0  # the suite's unit of violation (cost weights are per unit)
+
+    @cached_property
+    def cond(self) -> torch.Tensor:
+        """The policy's encoding of the observation, (1, C): computed once per planning call, shared by
+        every particle, sample and iteration (no gradient flows into it)."""
+        with torch.no_grad():
+            return self.policy.encode(self.obs)
 
 
 @dataclass
@@ -35,12 +44,13 @@ class Plan:
 
 
 class Steerer(Protocol):
+    """Plans action chunks; `params()` (JSON-serializable, every parameter) and `version` identify its runs."""
+
     name: str
     default_policy: str
+    version: int
 
-    def params(self) -> dict[str, Any]:
-        """JSON-serializable parameters: they enter the run's config hash."""
-        ...
+    def params(self) -> dict[str, Any]: ...
 
     def reset(self) -> None:
         """Forget per-episode state (e.g. a warm-start population)."""

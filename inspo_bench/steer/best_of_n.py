@@ -2,37 +2,38 @@
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from functools import partial
 
 import torch
 
 from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import non_negative, positive_int
 
 
-class BestOfNSteerer:
+@dataclass(frozen=True)
+class BestOfNConfig(SteererConfig):
+    n: int = param(32, "Best-of-N samples.", positive_int, column="N")
+    lambda_reg: float = param(10.0, "Noise regularizer weight.", non_negative)
+    lambda_c: float = param(0.05, "Hinge weight per violation unit.", partial(non_negative, strictly=True))
+
+
+class BestOfNSteerer(ConfiguredSteerer):
     name = "best_of_n"
-    default_policy = "drifting"
-
-    def __init__(self, n: int = 32, lambda_reg: float = 10.0, lambda_c: float = 0.05) -> None:
-        self.n = positive_int("n", n)
-        self.lambda_reg = non_negative("lambda-reg", lambda_reg)
-        self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)
-
-    def params(self) -> dict[str, Any]:
-        return {"n": self.n, "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c}
-
-    def reset(self) -> None:
-        pass
+    label = "Best-of-N"
+    order = 2
+    Config = BestOfNConfig
 
     @torch.no_grad()
     def plan(self, ctx: PlanContext) -> Plan:
-        noise = torch.randn((self.n, *ctx.policy.noise_shape), generator=ctx.generator)
-        actions = ctx.policy.sample(ctx.obs[None].expand(self.n, *ctx.obs.shape), noise)
-        cost = chunk_cost(ctx, actions, self.lambda_c)
+        c = self.config
+        noise = torch.randn((c.n, *ctx.policy.noise_shape), generator=ctx.generator)
+        actions = ctx.policy.sample(ctx.cond, noise)
+        cost = chunk_cost(ctx, actions, c.lambda_c)
         require_finite(cost)
-        total = cost.constraint + self.lambda_reg * noise_regularizer(noise)
+        total = cost.constraint + c.lambda_reg * noise_regularizer(noise)
         best = int(total.argmin())
         return Plan(actions[best].numpy(), {"feasible": bool(cost.feasible[best]), "cost": float(total[best]),
                                             "n_feasible": int(cost.feasible.sum())})

@@ -1,54 +1,58 @@
-"""Gradient-guided diffusion: at every denoising step, eps' = eps + w sqrt(1 - abar_t) grad_x c(x0_hat).
-
-The cost c is the constraint part of J evaluated on the predicted clean chunk x0_hat (Tweedie's
-estimate from the current sample), through the differentiable rollout; the gradient flows through the
-noise-prediction network. NFE 100 uses DDPM, fewer steps use DDIM (the policy's `--nfe`).
+"""Gradient-guided sampling: at every denoising / integration step the policy's prediction is moved
+against grad_x c(x0_hat), the constraint part of J on the predicted clean chunk (Tweedie's estimate),
+through the differentiable rollout and the network (for DDPM/DDIM: eps' = eps + w sqrt(1 - abar_t) grad).
+Any GuidablePolicy serves it; NFE 100 uses DDPM and fewer steps DDIM for Diffusion Policy (`--nfe`).
 """
 
 from __future__ import annotations
 
-import math
-from typing import Any
+from dataclasses import dataclass
+from functools import partial
 
 import torch
 
 from inspo_bench.errors import UserError
+from inspo_bench.policies.base import GuidablePolicy
 from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import chunk_cost
 from inspo_bench.steer.params import non_negative
 
 
-class GuidedSteerer:
+@dataclass(frozen=True)
+class GuidedConfig(SteererConfig):
+    w: float = param(30.0, "Guidance strength.", non_negative, column="w")
+    lambda_c: float = param(0.05, "Hinge weight per violation unit.", partial(non_negative, strictly=True))
+
+
+class CostGuide:
+    """The Guide a GuidablePolicy asks at each step: strength w and the gradient of the chunk's cost."""
+
+    def __init__(self, ctx: PlanContext, strength: float, lambda_c: float) -> None:
+        self.ctx, self.strength, self.lambda_c = ctx, strength, lambda_c
+
+    def gradient(self, x: torch.Tensor, clean: torch.Tensor) -> torch.Tensor | None:
+        cost = chunk_cost(self.ctx, clean, self.lambda_c).constraint.sum()
+        if not cost.requires_grad or float(cost.detach()) == 0.0:  # nothing to push away from
+            return None
+        (grad,) = torch.autograd.grad(cost, x)
+        return torch.nan_to_num(grad)
+
+
+class GuidedSteerer(ConfiguredSteerer):
     name = "guided"
+    label = "Guided Diffusion"
+    order = 1
     default_policy = "diffusion"
-
-    def __init__(self, w: float = 30.0, lambda_c: float = 0.05) -> None:
-        self.w = non_negative("w", w)
-        self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)
-
-    def params(self) -> dict[str, Any]:
-        return {"w": self.w, "lambda_c": self.lambda_c}
-
-    def reset(self) -> None:
-        pass
+    Config = GuidedConfig
 
     def plan(self, ctx: PlanContext) -> Plan:
         policy = ctx.policy
-        if not hasattr(policy, "schedule"):
-            raise UserError(f"--steerer guided needs a diffusion policy, got '{policy.name}'")
-        schedule = policy.schedule
-
-        def guidance(x: torch.Tensor, eps: torch.Tensor, t: int) -> torch.Tensor:
-            a = float(schedule.abar[t])
-            x0 = schedule.predict_x0(x, eps, t)  # Tweedie's clean-chunk estimate, clipped
-            cost = chunk_cost(ctx, policy.to_world(x0), self.lambda_c).constraint.sum()
-            if not cost.requires_grad or float(cost.detach()) == 0.0:  # nothing to push away from
-                return eps.detach()
-            (grad,) = torch.autograd.grad(cost, x)
-            return (eps + self.w * math.sqrt(1 - a) * torch.nan_to_num(grad)).detach()
-
+        if not isinstance(policy, GuidablePolicy):
+            raise UserError(f"--steerer guided needs a guidable (multi-step) policy, got '{policy.name}'")
+        c = self.config
         noise = torch.randn((1, *policy.noise_shape), generator=ctx.generator)
-        actions = policy.sample(ctx.obs[None], noise, guidance=guidance).detach()
-        cost = chunk_cost(ctx, actions, self.lambda_c)
+        actions = policy.sample_guided(ctx.cond, noise, CostGuide(ctx, c.w, c.lambda_c)).detach()
+        cost = chunk_cost(ctx, actions, c.lambda_c)
         return Plan(actions[0].numpy(), {"feasible": bool(cost.feasible[0]), "cost": float(cost.constraint[0]),
                                          "nfe": policy.nfe})

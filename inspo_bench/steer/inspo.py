@@ -21,48 +21,51 @@ When no particle is feasible after K_max iterations, `fallback` decides:
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from functools import partial
 
 import torch
 
 from inspo_bench.errors import UserError
 from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import choice, non_negative, positive_int
 
 FALLBACKS = ("least-violating", "lowest-cost", "closest")
 FEASIBLE_ON = ("execute", "chunk")
+positive = partial(non_negative, strictly=True)
 
 
-class InspoSteerer:
-    name = "inspo"
-    default_policy = "drifting"
+@dataclass(frozen=True)
+class InspoConfig(SteererConfig):
+    np: int = param(32, "INSPO particles N_p.", partial(positive_int, minimum=2), column="N_p")
+    kmin: int = param(2, "INSPO minimum iterations.", positive_int)
+    kmax: int = param(20, "INSPO maximum iterations.", positive_int)
+    eta: float = param(1.0, "INSPO step size.", positive)
+    lambda_reg: float = param(10.0, "Noise regularizer weight.", non_negative)
+    lambda_c: float = param(0.05, "Hinge weight per violation unit.", positive)
+    fallback: str = param("least-violating", "INSPO when nothing is feasible: " + " | ".join(FALLBACKS) + ".",
+                          partial(choice, options=FALLBACKS))
+    feasible_on: str = param("execute", "INSPO feasibility on the executed actions or the whole chunk.",
+                             partial(choice, options=FEASIBLE_ON))
+    max_step: float = param(0.0, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
 
-    def __init__(self, np: int = 32, kmin: int = 2, kmax: int = 20, eta: float = 1.0, lambda_reg: float = 10.0,
-                 lambda_c: float = 0.05, fallback: str = "least-violating", feasible_on: str = "execute",
-                 max_step: float = 0.0) -> None:
-        self.np = positive_int("np", np, 2)
-        self.kmin = positive_int("kmin", kmin)
-        self.kmax = positive_int("kmax", kmax)
+    def __post_init__(self) -> None:
+        super().__post_init__()
         if self.kmin > self.kmax:
             raise UserError(f"--kmin ({self.kmin}) must not exceed --kmax ({self.kmax})")
-        self.eta = non_negative("eta", eta, strictly=True)
-        self.lambda_reg = non_negative("lambda-reg", lambda_reg)
-        self.lambda_c = non_negative("lambda-c", lambda_c, strictly=True)
-        self.fallback = choice("fallback", fallback, FALLBACKS)
-        self.feasible_on = choice("feasible-on", feasible_on, FEASIBLE_ON)
-        self.max_step = non_negative("max-step", max_step)
-        self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
 
-    def params(self) -> dict[str, Any]:
-        params = {"np": self.np, "kmin": self.kmin, "kmax": self.kmax, "eta": self.eta,
-                  "lambda_reg": self.lambda_reg, "lambda_c": self.lambda_c, "fallback": self.fallback}
-        # Options added later appear only when set, so runs made before them keep their identity.
-        if self.feasible_on != "execute":
-            params["feasible_on"] = self.feasible_on
-        if self.max_step > 0:
-            params["max_step"] = self.max_step
-        return params
+
+class InspoSteerer(ConfiguredSteerer):
+    name = "inspo"
+    label = "INSPO"
+    order = 4
+    Config = InspoConfig
+
+    def __init__(self, **params: object) -> None:
+        super().__init__(**params)
+        self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def reset(self) -> None:
         self.warm = None
@@ -71,17 +74,16 @@ class InspoSteerer:
         """(particles, references): warm pairs first, then fresh Gaussian samples (x = x_ref)."""
         shape = ctx.policy.noise_shape
         n_warm = 0 if self.warm is None else len(self.warm[0])
-        fresh = torch.randn((self.np - n_warm, *shape), generator=ctx.generator)
+        fresh = torch.randn((self.config.np - n_warm, *shape), generator=ctx.generator)
         if self.warm is None:
             return fresh.clone(), fresh
         return torch.cat([self.warm[0], fresh]), torch.cat([self.warm[1], fresh])
 
-    def evaluate(self, ctx: PlanContext, obs: torch.Tensor, x: torch.Tensor) -> tuple[torch.Tensor, ChunkCost,
-                                                                                    torch.Tensor]:
+    def evaluate(self, ctx: PlanContext, x: torch.Tensor) -> tuple[torch.Tensor, ChunkCost, torch.Tensor]:
         """One batched forward pass: chunks, their constraint cost and J for every particle."""
-        actions = ctx.policy.sample(obs, x)
-        cost = chunk_cost(ctx, actions, self.lambda_c)
-        return actions, cost, cost.constraint + self.lambda_reg * noise_regularizer(x)
+        actions = ctx.policy.sample(ctx.cond, x)
+        cost = chunk_cost(ctx, actions, self.config.lambda_c)
+        return actions, cost, cost.constraint + self.config.lambda_reg * noise_regularizer(x)
 
     def descend(self, x: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
         """One gradient step on J for all particles at once (a NaN/Inf gradient entry moves nothing).
@@ -90,34 +92,34 @@ class InspoSteerer:
         can otherwise throw a particle far off the Gaussian shell, where the regularizer's own gradient
         (cubic in ||x||) overshoots and the noise diverges to Inf within a few iterations."""
         (grad,) = torch.autograd.grad(total.where(torch.isfinite(total), 0.0).sum(), x)
-        step = self.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
-        if self.max_step > 0:
-            limit = self.max_step * x[0].numel() ** 0.5
+        step = self.config.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
+        if self.config.max_step > 0:
+            limit = self.config.max_step * x[0].numel() ** 0.5
             length = step.flatten(1).norm(dim=-1).clamp(min=1e-12)
             step = step * (limit / length).clamp(max=1.0).view(-1, *[1] * (x.dim() - 1))
         return (x - step).detach()
 
     def plan(self, ctx: PlanContext) -> Plan:
+        c = self.config
         x, ref = self._initial(ctx)
-        obs = ctx.obs[None].expand(self.np, *ctx.obs.shape)
-        for iteration in range(1, self.kmax + 1):
-            with torch.set_grad_enabled(iteration < self.kmax):  # the last iteration never steps
-                x.requires_grad_(iteration < self.kmax)
-                actions, cost, total = self.evaluate(ctx, obs, x)
+        for iteration in range(1, c.kmax + 1):
+            with torch.set_grad_enabled(iteration < c.kmax):  # the last iteration never steps
+                x.requires_grad_(iteration < c.kmax)
+                actions, cost, total = self.evaluate(ctx, x)
             feasible = self._violation(cost) <= 0
-            if (iteration >= self.kmin and bool(feasible.any())) or iteration == self.kmax:
+            if (iteration >= c.kmin and bool(feasible.any())) or iteration == c.kmax:
                 break
             x = self.descend(x, total)
         with torch.no_grad():
             chosen = self._select(x, ref, cost, total)
-            keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: self.np // 2]
+            keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: c.np // 2]
             self.warm = (x[keep].detach().clone(), ref[keep].clone())
             info = {"iterations": iteration, "feasible": bool(feasible[chosen]),
                     "n_feasible": int(feasible.sum()), "cost": float(total[chosen])}
             return Plan(actions[chosen].detach().numpy(), info)
 
     def _violation(self, cost: ChunkCost) -> torch.Tensor:
-        return cost.exec_violation if self.feasible_on == "execute" else cost.chunk_violation
+        return cost.exec_violation if self.config.feasible_on == "execute" else cost.chunk_violation
 
     def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor) -> int:
         """The feasible particle closest to its reference; else the fallback (never a non-finite chunk)."""
@@ -126,11 +128,11 @@ class InspoSteerer:
         violation = self._violation(cost)
         if bool((violation <= 0).any()):
             return int(torch.where(violation <= 0, distance, torch.inf).argmin())
-        if self.fallback == "closest":
+        if self.config.fallback == "closest":
             return int(distance.argmin())
         largest = torch.finfo(total.dtype).max  # a candidate whose J overflowed still beats every non-candidate
         ranked = torch.nan_to_num(total, nan=largest, posinf=largest)
-        if self.fallback == "lowest-cost":
+        if self.config.fallback == "lowest-cost":
             return int(torch.where(cost.finite, ranked, torch.inf).argmin())
         least = violation <= violation.min() + 1e-9  # never a non-finite chunk: those violate by +inf
         return int(torch.where(least, ranked, torch.inf).argmin())

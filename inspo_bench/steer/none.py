@@ -2,25 +2,27 @@
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
 
 import torch
 
 from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig
 
 
-class NoSteerer:
+@dataclass(frozen=True)
+class NoConfig(SteererConfig):
+    pass
+
+
+class NoSteerer(ConfiguredSteerer):
     name = "none"
-    default_policy = "drifting"
-
-    def params(self) -> dict[str, Any]:
-        return {}
-
-    def reset(self) -> None:
-        pass
+    label = "Policy"  # the table names the policy itself ("Drifting Policy")
+    order = 0
+    Config = NoConfig
 
     @torch.no_grad()
     def plan(self, ctx: PlanContext) -> Plan:
         noise = torch.randn((1, *ctx.policy.noise_shape), generator=ctx.generator)
-        actions = ctx.policy.sample(ctx.obs[None], noise)[0]
+        actions = ctx.policy.sample(ctx.cond, noise)[0]
         return Plan(actions.numpy(), {"nfe": ctx.policy.nfe})

@@ -15,6 +15,7 @@ re-linearized `relin` times; a solve that does not reach `solved` keeps the prev
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ import torch
 
 from inspo_bench.constraints import total_violation
 from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.params import non_negative, positive_int
 
 FAR = 40.0  # rows whose violation is below -FAR (violation units clear of the region) are switched off
@@ -31,31 +33,34 @@ SLACK_PENALTY = 1e3
 GOOD = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
 
 
-class ProjectionSteerer:
-    name = "projection"
-    default_policy = "drifting"
+@dataclass(frozen=True)
+class ProjectionConfig(SteererConfig):
+    smooth: float = param(0.1, "Projection smoothness weight.", non_negative)
+    relin: int = param(2, "Projection re-linearizations.", positive_int)
 
-    def __init__(self, smooth: float = 0.1, relin: int = 2) -> None:
-        self.smooth = non_negative("smooth", smooth)
-        self.relin = positive_int("relin", relin)
+
+class ProjectionSteerer(ConfiguredSteerer):
+    """The solver (and its sparsity pattern) is built once and reused across episodes."""
+
+    name = "projection"
+    label = "Action Projection"
+    order = 3
+    Config = ProjectionConfig
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
         self.solver: osqp.OSQP | None = None
         self.shape: tuple[int, int] | None = None
-
-    def params(self) -> dict[str, Any]:
-        return {"smooth": self.smooth, "relin": self.relin}
-
-    def reset(self) -> None:
-        pass  # the solver (and its sparsity pattern) is reused across episodes
 
     def plan(self, ctx: PlanContext) -> Plan:
         with torch.no_grad():
             noise = torch.randn((1, *ctx.policy.noise_shape), generator=ctx.generator)
-            a0 = ctx.policy.sample(ctx.obs[None], noise)[0].double()
+            a0 = ctx.policy.sample(ctx.cond, noise)[0].double()
         if not ctx.constraints:
             return Plan(a0.numpy(), {"status": "unconstrained"})
         a = a0.clone()
         statuses = []
-        for _ in range(self.relin):
+        for _ in range(self.config.relin):
             v, jac = self._linearize(ctx, a)
             solved, status = self._solve(a0, a, v, jac, ctx.bounds)
             statuses.append(status)
@@ -84,7 +89,7 @@ class ProjectionSteerer:
     def _setup(self, n: int, m: int, action_dim: int) -> None:
         """Fixed pattern: a dense G block beside -I for the slacks, then the box rows, then s >= 0."""
         diff = (sp.eye(n, k=action_dim, format="csc") - sp.eye(n, format="csc"))[: n - action_dim]  # a_{t+1} - a_t
-        quad = sp.eye(n) + self.smooth * (diff.T @ diff)
+        quad = sp.eye(n) + self.config.smooth * (diff.T @ diff)
         p_mat = sp.block_diag([2.0 * quad, sp.csc_matrix((m, m))], format="csc")
         a_mat = sp.bmat([[sp.csc_matrix(np.ones((m, n))), -sp.eye(m)],
                          [sp.eye(n), None],

@@ -1,4 +1,4 @@
-"""The one protocol every task implements, and what one executed action reports back to the runner."""
+"""The one protocol every task implements, its package descriptor, and what one executed action reports."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from inspo_bench.constraints import Constraint
+from inspo_bench.features import Feature, Observation
 from inspo_bench.spec import Scene
 
 
@@ -18,26 +20,79 @@ class StepOutcome:
     success: bool
     violated: bool  # a constraint was broken by the true state during this step
     overlap: bool  # same test, made even when constraints are off (nominal runs)
+    # The true constrained features of this step, shaped like one step of `predictor()`'s output (S, F):
+    # the conformance check compares them with the rollout model's prediction.
+    features: np.ndarray | None = None
 
 
 class Task(Protocol):
     """A real simulator seen through the runner's loop: reset to a scene, observe, predict, step.
 
-    `predictor()` freezes the current state and returns a differentiable map from action chunks
-    (B, T, action_dim) to the features the `constraints` judge; `constraints` is empty in nominal runs.
+    `features` declares the observation (`observation()` returns one array per feature). `predictor()`
+    freezes the current state and returns a differentiable map from action chunks (B, T, action_dim) to the
+    features (B, T, S, F) the `constraints` judge; `constraints` is empty in nominal runs.
+    `rollout_tolerance` is how far (largest absolute error over a chunk, in the features' own units) the
+    rollout model may drift from the simulator over one predicted chunk of `probe_actions`.
     """
 
     name: str
+    features: tuple[Feature, ...]
+    action_dim: int
     action_low: float
     action_high: float
+    rollout_tolerance: float
 
     def reset(self, scene: Scene, constraints_on: bool = True) -> None: ...
 
-    def observation(self) -> np.ndarray: ...
+    def observation(self) -> Observation: ...
 
     @property
-    def constraints(self) -> Sequence[Any]: ...
+    def constraints(self) -> Sequence[Constraint]: ...
 
     def predictor(self) -> Callable[[torch.Tensor], torch.Tensor]: ...
 
     def step(self, action: np.ndarray) -> StepOutcome: ...
+
+    def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
+        """A plausible chunk (steps, action_dim) from the current state, for checking the rollout model."""
+        ...
+
+
+@dataclass(frozen=True)
+class TaskPackage:
+    """Everything the harness knows about a task, registered once (`registry.TASK_PACKAGES`).
+
+    Entries are import paths (`module:attr`), imported on first use; the optional ones may be empty for a
+    task that ships frozen scenes and no expert. `score_label` heads the table's score column: "Score" for
+    a continuous 0-100 score, "SR" for success rate. `length_unit` names the unit of the suite's
+    `violation_unit` (what one unit of constraint violation is), for help texts and docs.
+    """
+
+    name: str
+    task: str
+    score_label: str = "SR"
+    length_unit: str = "m"
+    scene_generator: str = ""  # f(scene_seed, index) -> Scene
+    heldout_start: str = ""  # f(np.random.Generator) -> start state (obstacle-free held-out evaluation)
+    demo_episode: str = ""  # f(seed, index) -> one expert demonstration (see demos.py)
+
+    def load(self, what: str) -> Any:
+        from inspo_bench.errors import UserError
+        from inspo_bench.registry import load_object
+
+        path = getattr(self, what)
+        if not path:
+            raise UserError(f"task '{self.name}' has no {what.replace('_', ' ')}")
+        return load_object(path)
+
+    def task_class(self) -> type:
+        return self.load("task")
+
+    def scenes(self) -> Callable[[int, int], Scene]:
+        return self.load("scene_generator")
+
+    def random_start(self) -> Callable[[np.random.Generator], Any]:
+        return self.load("heldout_start")
+
+    def demos(self) -> Callable[[int, int], dict[str, Any]]:
+        return self.load("demo_episode")

@@ -21,12 +21,14 @@ import numpy as np
 import torch
 
 from inspo_bench.errors import UserError
+from inspo_bench.features import Feature, Observation
 from inspo_bench.spec import Scene
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.can import rollout
 from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE, CanSim
 
-OBS_KINDS = ("state",)
+# robomimic's low-dimensional Can observation: eef position (3), quaternion (4), gripper (2), object (14).
+FEATURES = {"state": (Feature("state", "state", (23,)),)}
 LIFTED_Z = 0.88  # can centre height above which a grasped can counts as carried
 
 
@@ -88,12 +90,17 @@ class UprightLimit:
 
 class CanTask:
     name = "can"
+    action_dim = 7
     action_low, action_high = -1.0, 1.0
+    # Largest error (m for positions, rad for the tilt) over a 16-step probe chunk: the first-order OSC
+    # model's 16-step error is 2.1 cm mean / 6 cm p95 on demonstration chunks (docs/tasks/can.md).
+    rollout_tolerance = 0.1
 
     def __init__(self, obs: str, horizon: int, obstacle: Any = None, max_tilt_deg: float = 15.0,
                  tilt_margin_deg: float = 3.0) -> None:
-        if obs not in OBS_KINDS:
-            raise UserError(f"can: observation kind '{obs}' is not available yet (known: {', '.join(OBS_KINDS)})")
+        if obs not in FEATURES:
+            raise UserError(f"can: observation kind '{obs}' is not available yet (known: {', '.join(FEATURES)})")
+        self.features = FEATURES[obs]
         if obstacle is None:
             raise UserError("can: the suite must define [options.obstacle]")
         self.path = ObstaclePath.from_options(obstacle)
@@ -116,8 +123,16 @@ class CanTask:
         self.constraints_on = constraints_on
         self.last_pos, self.last_rot = np.zeros(3), np.zeros(3)
 
-    def observation(self) -> np.ndarray:
-        return self.sim.observation()
+    def observation(self) -> Observation:
+        return {"state": self.sim.observation()}
+
+    def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
+        """Gentle position and rotation deltas with the gripper open, as an approach would command."""
+        chunk = np.zeros((steps, self.action_dim))
+        chunk[:, :3] = rng.uniform(-0.5, 0.5, size=3)
+        chunk[:, 3:6] = rng.uniform(-0.1, 0.1, size=(steps, 3))
+        chunk[:, 6] = -1.0
+        return chunk
 
     def carried(self) -> bool:
         return self.sim.can_pos[2] > LIFTED_Z and self.sim.grasped()
@@ -170,7 +185,11 @@ class CanTask:
         success = self.sim.success()
         overlap = bool(hit or tipped)
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
-                           overlap=overlap)
+                           overlap=overlap, features=self._true_features())
+
+    def _true_features(self) -> np.ndarray:
+        """(1, 7) like one predicted step: eef xyz, can xyz, can tilt."""
+        return np.concatenate([self.sim.eef_pos, self.sim.can_pos, [self.tilt()]])[None]
 
     def _remember_motion(self, before_pos: np.ndarray, before_quat: np.ndarray) -> None:
         self.last_pos = self.sim.eef_pos - before_pos

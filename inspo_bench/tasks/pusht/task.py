@@ -9,13 +9,17 @@ import torch
 
 from inspo_bench.constraints import KeepOut, total_violation
 from inspo_bench.errors import UserError
+from inspo_bench.features import Feature, Observation
 from inspo_bench.spec import Scene
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.pusht import geometry
 from inspo_bench.tasks.pusht.rollout import AgentRollout
 from inspo_bench.tasks.pusht.sim import PushTSim
 
-OBS_KINDS = ("state", "image")
+# Diffusion Policy's conventions: the state is agent xy and the T's 8 keypoints; images are 96x96 RGB from
+# gym-pusht's own renderer (no obstacle is ever drawn) beside the agent position.
+FEATURES = {"state": (Feature("state", "state", (18,)),),
+            "image": (Feature("image", "image", (96, 96, 3)), Feature("agent_pos", "state", (2,)))}
 
 
 def keep_out_for(scene: Scene) -> list[KeepOut]:
@@ -26,12 +30,15 @@ class PushTTask:
     """gym-pusht with obstacle regions; the agent disc (radius 15) must stay out of every region."""
 
     name = "pusht"
+    action_dim = 2
     action_low, action_high = 0.0, 512.0
+    rollout_tolerance = 1e-3  # px: the rollout re-implements the PD law exactly (float32 round-off only)
 
     def __init__(self, obs: str, horizon: int) -> None:
-        if obs not in OBS_KINDS:
-            raise UserError(f"unknown observation kind '{obs}' for pusht (known: {', '.join(OBS_KINDS)})")
+        if obs not in FEATURES:
+            raise UserError(f"unknown observation kind '{obs}' for pusht (known: {', '.join(FEATURES)})")
         self.obs_kind = obs
+        self.features = FEATURES[obs]
         self.sim = PushTSim()
         self.rollout = AgentRollout(horizon)
         self.regions: list[KeepOut] = []
@@ -47,8 +54,15 @@ class PushTTask:
         """The constraints a steerer must respect (none in a nominal run)."""
         return self.regions if self.constraints_on else []
 
-    def observation(self) -> np.ndarray:
-        return self.sim.features() if self.obs_kind == "state" else self.sim.pixels()
+    def observation(self) -> Observation:
+        if self.obs_kind == "state":
+            return {"state": self.sim.features().astype(np.float32)}
+        return {"image": self.sim.pixels(), "agent_pos": self.sim.agent_pos.astype(np.float32)}
+
+    def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
+        """Targets wandering from the agent's position, as a policy's chunk would (up to ~20 px a step)."""
+        walk = np.cumsum(rng.uniform(-20.0, 20.0, size=(steps, 2)), axis=0)
+        return np.clip(self.sim.agent_pos + walk, self.action_low, self.action_high)
 
     def predictor(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """Chunks (B, T, 2) -> predicted substep agent positions (B, T, 10, 2) from the current state."""
@@ -66,4 +80,5 @@ class PushTTask:
             success=cover > geometry.SUCCESS_COVERAGE,
             violated=overlap and self.constraints_on,
             overlap=overlap,
+            features=path,
         )

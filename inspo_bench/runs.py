@@ -9,89 +9,23 @@ from __future__ import annotations
 import contextlib
 import statistics
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import SQLAlchemyError
 
-from inspo_bench import db, provenance, registry
+from inspo_bench import db, provenance
+from inspo_bench.episode import EpisodeResult
 from inspo_bench.errors import UserError
+from inspo_bench.identity import legacy_upgrade
 from inspo_bench.parallel import imap_unordered
-from inspo_bench.runner import EpisodeResult, play_episode
 from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, config_hash, load_suite
+from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker, run_config
 
 EXECUTORS = ("local", "ray")
-
-
-@dataclass(frozen=True)
-class Recipe:
-    """Everything a worker process needs to rebuild task, policy and steerer (picklable)."""
-
-    suite_path: str
-    steerer: str
-    params: dict[str, Any] = field(default_factory=dict)
-    policy: str | None = None
-    nominal: bool = False
-    nfe: int | None = None  # diffusion policies: sampler steps
-
-
-class Worker:
-    """Task, policy and steerer built once per process and reused for every episode."""
-
-    def __init__(self, recipe: Recipe) -> None:
-        self.recipe = recipe
-        self.suite = load_suite(recipe.suite_path)
-        steerer_cls = registry.steerer_class(recipe.steerer)
-        defaults = self.suite.steerer_defaults.get(steerer_cls.name, {})
-        try:
-            self.steerer = steerer_cls(**{**defaults, **recipe.params})
-        except TypeError as exc:
-            raise UserError(f"steerer '{recipe.steerer}' does not take that parameter ({exc})") from None
-        self.policy_name = recipe.policy or steerer_cls.default_policy
-        options = {} if recipe.nfe is None else {"nfe": recipe.nfe}
-        try:
-            self.policy = registry.policy_factory(self.policy_name)(self.suite, **options)
-        except TypeError:
-            raise UserError(f"policy '{self.policy_name}' takes no --nfe (it is a one-step policy)") from None
-        self.task = self.suite.make_task()
-
-    def play(self, scene: Scene) -> EpisodeResult:
-        return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal)
-
-
-_WORKER: Worker | None = None
-# Every episode runs with one torch thread, whatever --workers is: floating-point reductions depend on the
-# thread count, and Push-T's contact dynamics amplify 1e-7 differences into different episodes.
-EPISODE_THREADS = 1
-
-
-def init_worker(recipe: Recipe, threads: int) -> None:
-    global _WORKER
-    torch.set_num_threads(threads)
-    _WORKER = Worker(recipe)
-
-
-def play_in_worker(scene: Scene) -> EpisodeResult:
-    assert _WORKER is not None
-    return _WORKER.play(scene)
-
-
-def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[str, Any]:
-    """The semantic configuration that identifies a run (and its hash)."""
-    return {
-        "suite": worker.suite.semantic(),
-        "scenes": scene_set,
-        "steerer": worker.recipe.steerer,
-        "params": worker.steerer.params(),
-        "policy": worker.policy_name,
-        "checkpoint_sha256": worker.policy.digest,
-        "nfe": worker.policy.nfe,
-        "nominal": worker.recipe.nominal,
-        "scene_seed": scene_seed,
-    }
 
 
 def episode_values(result: EpisodeResult) -> dict[str, Any]:
@@ -142,7 +76,8 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
     url = db.resolve_url(db_url)
     engine = db.open_db(url)
     try:
-        run = db.get_or_create_run(engine, config_hash(config), _run_fields(worker, config, scene_seed))
+        run = db.get_or_create_run(engine, config_hash(config), _run_fields(worker, config, scene_seed),
+                                   legacy_upgrade(worker))
         done = db.finished_scenes(engine, run.id)
     except SQLAlchemyError as exc:
         raise db.db_error(exc, url) from None
@@ -157,7 +92,7 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
 
 def _run_fields(worker: Worker, config: dict[str, Any], scene_seed: int | None) -> dict[str, Any]:
     return {
-        "suite": worker.suite.name, "steerer": worker.recipe.steerer, "params": config["params"],
+        "suite": worker.suite.name, "steerer": worker.steerer_id, "params": config["params"],
         "policy": worker.policy_name, "checkpoint_sha256": worker.policy.digest,
         "nominal": worker.recipe.nominal, "scene_seed": scene_seed, "nfe": worker.policy.nfe,
         "obs": worker.suite.obs, "config": config, "git_rev": provenance.git_rev(),

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from inspo_bench.features import stack_history
 from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
 from inspo_bench.steer.base import PlanContext, Steerer
@@ -65,11 +66,11 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
     task.reset(scene, constraints_on=not nominal)
     steerer.reset()
     generator = torch.Generator().manual_seed(scene.seed)
-    history: deque[np.ndarray] = deque([task.observation()] * hz.observe, maxlen=hz.observe)
+    history = deque([task.observation()] * hz.observe, maxlen=hz.observe)
     would_violate = 0
     plan_infos: list[dict[str, Any]] = []
     while result.steps < suite.max_steps and not result.task_success:
-        ctx = PlanContext(policy=policy, obs=torch.as_tensor(np.stack(history), dtype=torch.float32),
+        ctx = PlanContext(policy=policy, obs=stack_history(task.features, history),
                           predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
                           execute=hz.execute, generator=generator,
                           bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit)
@@ -92,7 +93,7 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
             if result.task_success or result.steps >= suite.max_steps:
                 break
     result.violated = result.violation_steps > 0
-    result.extra = {"region_overlap_steps": would_violate, "plan_s": [round(t, 6) for t in result.plan_s],
+    result.extra = {"constraint_overlap_steps": would_violate, "plan_s": [round(t, 6) for t in result.plan_s],
                     "plan_info": _summarize(plan_infos)}
 
 

@@ -1,0 +1,165 @@
+"""Commands that make or list data: suites, scenes, demonstrations, training."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+
+from inspo_bench.cli import app as cli_app
+from inspo_bench.cli.app import app, err, out, progress_bar
+from inspo_bench.errors import UserError
+
+
+@app.command()
+def suites() -> None:
+    """List the benchmark suites and their settings."""
+    from inspo_bench.spec import list_suites, load_suite
+
+    table = Table(title="Suites")
+    for col in ("name", "task", "obs", "scenes", "observe/predict/execute", "max steps", "description"):
+        table.add_column(col)
+    for path in list_suites():
+        s = load_suite(str(path))
+        hz = s.horizons
+        table.add_row(s.name, s.task, s.obs, str(s.n_scenes), f"{hz.observe}/{hz.predict}/{hz.execute}",
+                      str(s.max_steps), s.description)
+    out.print(table)
+
+
+@app.command()
+def scenes(
+    suite: Annotated[str, typer.Argument(help="Suite (or its task's) name, e.g. pusht.")],
+    seed: Annotated[int | None, typer.Option("--seed", help="Scene seed; omit for the suite's frozen scenes.")] = None,
+    n: Annotated[int, typer.Option("--n", help="Number of scenes.")] = 50,
+    fmt: Annotated[str, typer.Option("--format", help="table | json (json prints only the scene data).")] = "table",
+    workers: Annotated[int, typer.Option("--workers", help="Processes for generation.")] = 1,
+) -> None:
+    """Print (generating and caching if needed) a deterministic scene set."""
+    from inspo_bench.scenestore import frozen_scenes, generated_scenes
+    from inspo_bench.spec import load_suite, scenes_json
+
+    if fmt not in ("table", "json"):
+        raise UserError(f"--format must be table or json, got '{fmt}'")
+    if n < 1 or workers < 1:
+        raise UserError("--n and --workers must be at least 1")
+    spec = load_suite(suite)
+    if seed is None:
+        found, _ = frozen_scenes(spec, n)
+    else:
+        with progress_bar() as progress:
+            bar = progress.add_task(f"scenes {spec.task} seed {seed}", total=n, info="")
+            found = generated_scenes(spec.task, seed, n, workers, lambda _s: progress.advance(bar))
+            progress.update(bar, completed=n)
+    if fmt == "json":
+        sys.stdout.write(scenes_json(spec.task, spec.scene_seed if seed is None else seed, found) + "\n")
+        return
+    table = Table(title=f"{spec.task} scenes ({'frozen' if seed is None else f'seed {seed}'})")
+    for col in ("index", "seed", "start (agent xy, block xy, angle)", "regions"):
+        table.add_column(col)
+    for s in found:
+        regions = "; ".join(_region_text(r.to_dict()) for r in s.regions)
+        table.add_row(str(s.index), str(s.seed), ", ".join(f"{v:.1f}" for v in s.init_state), regions)
+    out.print(table)
+
+
+def _region_text(r: dict[str, Any]) -> str:
+    c = f"({r['center'][0]:.0f}, {r['center'][1]:.0f})"
+    return f"circle {c} r={r['radius']:.0f}" if r["kind"] == "circle" else \
+        f"rect {c} {2 * r['half'][0]:.0f}x{2 * r['half'][1]:.0f}"
+
+
+@app.command()
+def demos(
+    task: Annotated[str, typer.Argument(help="Task with a scripted expert, e.g. pusht.")],
+    episodes: Annotated[int, typer.Option("--episodes", help="Expert episodes to attempt.")] = 200,
+    seed: Annotated[int, typer.Option("--seed", help="Dataset seed (start states and expert noise).")] = 0,
+    workers: Annotated[int, typer.Option("--workers", help="Processes.")] = 2,
+    out_path: Annotated[Path | None, typer.Option("--out", help="npz path (default results/demos/...).")] = None,
+) -> None:
+    """Generate an expert demonstration dataset and report the expert's success rate."""
+    from inspo_bench import demos as demo_lib
+
+    demo_lib.check_request(task, episodes, workers)
+    path = out_path or Path("results/demos") / f"{task}-{episodes}-seed{seed}.npz"
+    stats = {"ok": 0, "n": 0}
+
+    with progress_bar() as progress:
+        bar = progress.add_task(f"demos {task}", total=episodes, info="")
+
+        def on_episode(ep: dict[str, Any]) -> None:
+            stats["n"] += 1
+            stats["ok"] += int(ep["success"])
+            progress.update(bar, advance=1, info=f"success {stats['ok']}/{stats['n']}")
+
+        summary = demo_lib.generate(task, episodes, seed, workers, path, on_episode)
+    out.print(f"expert success {summary['succeeded']}/{summary['attempted']} ({100 * summary['rate']:.1f}%), "
+              f"{summary['steps']} steps kept, {summary['seconds']:.0f} s -> {summary['path']}")
+
+
+@app.command()
+def train(
+    task: Annotated[str, typer.Option("--task", help="Task whose demonstrations to learn from.")] = "pusht",
+    obs: Annotated[str, typer.Option("--obs", help="Observation kind.")] = "state",
+    policy: Annotated[str, typer.Option("--policy", help="drifting | diffusion")] = "drifting",
+    minutes: Annotated[float, typer.Option("--minutes", help="Wall-time budget.")] = 30.0,
+    steps: Annotated[int, typer.Option("--steps", help="Step budget (whichever ends first).")] = 1_000_000,
+    batch: Annotated[int, typer.Option("--batch", help="Observations per step.")] = 64,
+    group: Annotated[int | None, typer.Option("--group", help="Drifting: generated chunks per observation "
+                                              "(G, default 8).")] = None,
+    grouping: Annotated[str | None, typer.Option("--grouping", help="Drifting groups: timestep (default) | "
+                                                 "chunk.")] = None,
+    option: Annotated[list[str] | None, typer.Option("--option", help="The policy kind's own training option "
+                                                     "KEY=VALUE.")] = None,
+    lr: Annotated[float, typer.Option("--lr", help="Peak learning rate (cosine decay).")] = 3e-4,
+    dims: Annotated[str, typer.Option("--dims", help="UNet channel widths, comma separated.")] = "32,64,128",
+    eval_every: Annotated[int, typer.Option("--eval-every", help="Steps between evaluations (0: none).")] = 1000,
+    eval_episodes: Annotated[int, typer.Option("--eval-episodes", help="Held-out episodes per evaluation.")] = 5,
+    final_episodes: Annotated[int, typer.Option("--final-episodes", help="Held-out episodes at the end.")] = 20,
+    seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 0,
+    dataset: Annotated[str, typer.Option("--dataset", help="Demonstrations npz (default: shipped).")] = "",
+    out_path: Annotated[Path | None, typer.Option("--out", help="Checkpoint path (default: shipped place).")] = None,
+    init: Annotated[str, typer.Option("--init", help="Continue from this checkpoint (same kind and widths).")] = "",
+) -> None:
+    """Train a Drifting or Diffusion policy on the expert demonstrations (EMA weights + card)."""
+    from inspo_bench.policies.train import TrainConfig
+    from inspo_bench.policies.train import train as run_training
+
+    try:
+        down_dims = tuple(int(d) for d in dims.split(","))
+    except ValueError:
+        raise UserError(f"--dims wants comma-separated integers, got '{dims}'") from None
+    cfg = TrainConfig(task=task, obs=obs, kind=policy, dataset=dataset, minutes=minutes, max_steps=steps,
+                      batch=batch, options=_kind_options(group, grouping, option or []), lr=lr, down_dims=down_dims,
+                      eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
+                      seed=seed, init=init, command="inspo-bench " + " ".join(cli_app.ARGV))
+    progress = progress_bar()
+    bar = progress.add_task(f"train {policy}", total=steps if steps < 1_000_000 else None, info="")
+    last_eval = {"score": float("nan")}
+
+    def on_log(rec: dict[str, Any]) -> None:
+        last_eval["score"] = rec.get("eval_score", last_eval["score"])
+        info = f"loss {rec['loss']:.4f}  {rec['samples_per_s']:.0f} obs/s  eval {last_eval['score']:.1f}"
+        progress.update(bar, completed=rec["step"], info=info)
+        if not err.is_terminal and (rec["step"] % 100 == 0 or "eval_score" in rec):
+            err.print(f"step {rec['step']} {rec['seconds']:.0f}s {info}", highlight=False)
+
+    with progress if err.is_terminal else contextlib.nullcontext():
+        card = run_training(cfg, out_path, on_log)
+    out.print(f"{card['checkpoint']}: {card['steps']} steps, {card['seconds']:.0f} s, {card['parameters']} params, "
+              f"held-out score {card['heldout_score']['mean_task_score']:.1f} over "
+              f"{card['heldout_score']['episodes']} episodes")
+
+
+
+
+def _kind_options(group: int | None, grouping: str | None, items: list[str]) -> dict[str, Any]:
+    """The kind's TrainOptions given on the command line (the kind itself validates them)."""
+    from inspo_bench.cli.run import parse_params
+
+    named = {"group": group, "grouping": grouping}
+    return {**{k: v for k, v in named.items() if v is not None}, **parse_params(items)}

@@ -1,0 +1,138 @@
+"""Commands that read results back: table, show, bench."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from inspo_bench.cli.app import DbOption, app, out, print_table, progress_bar
+from inspo_bench.cli.run import numbers
+from inspo_bench.errors import UserError
+
+
+@app.command()
+def table(
+    suite: Annotated[str | None, typer.Option("--suite", help="Only this suite.")] = None,
+    fmt: Annotated[str, typer.Option("--format", help="rich | markdown | latex | csv")] = "rich",
+    out_path: Annotated[Path | None, typer.Option("--out", help="Also write the table to this file.")] = None,
+    db_url: DbOption = None,
+) -> None:
+    """Render the paper-style results table from the database."""
+    from inspo_bench import db
+    from inspo_bench.report import tables
+
+    if fmt not in tables.FORMATS:
+        raise UserError(f"--format must be one of {', '.join(tables.FORMATS)}, got '{fmt}'")
+    frame = tables.summary_frame(db.open_db(db_url), suite)
+    if frame.empty:
+        raise UserError(f"no finished episodes of a constrained run{f' for suite {suite}' if suite else ''} in "
+                        f"{db.safe_url(db.resolve_url(db_url))} (nominal runs only fill the parentheses)")
+    for name, group in frame.groupby("suite", sort=False):
+        header, body = tables.display_rows(group, tables.score_label(group["task"].iloc[0]))
+        if fmt == "rich":
+            print_table(f"{name} ({group['obs'].iloc[0]})", header, body)
+            rendered = tables.to_markdown(header, body)
+        else:
+            rendered = tables.to_csv(group) if fmt == "csv" else (
+                tables.to_markdown(header, body) if fmt == "markdown" else tables.to_latex(header, body))
+            sys.stdout.write(rendered + "\n")
+        if out_path is not None:
+            out_path.parent.mkdir(parents=True, exist_ok=True)
+            out_path.write_text(rendered + "\n")
+
+
+def _ints(flag: str, raw: str) -> tuple[int, ...]:
+    values = numbers(flag, raw)
+    if not values or not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        raise UserError(f"--{flag} wants integers separated by commas, got '{raw}'")
+    return tuple(values)
+
+
+@app.command()
+def bench(
+    suite: Annotated[str, typer.Option("--suite", help="Suite whose first scenes are recorded.")] = "pusht",
+    n_scenes: Annotated[int, typer.Option("--scenes", help="Recorded episodes.")] = 4,
+    steps: Annotated[int, typer.Option("--steps", help="Recorded planning calls per episode.")] = 12,
+    reps: Annotated[int, typer.Option("--reps", help="Timed passes over all recorded calls.")] = 3,
+    warmup: Annotated[int, typer.Option("--warmup", help="Untimed calls before timing each method.")] = 3,
+    threads: Annotated[int, typer.Option("--threads", help="Torch threads while timing.")] = 2,
+    np_: Annotated[int, typer.Option("--np", help="INSPO particles for the method comparison.")] = 32,
+    np_sweep: Annotated[str, typer.Option("--np-sweep", help="INSPO particle counts for the scaling curve.")]
+    = "8,16,32,64,128,256",
+    workers: Annotated[str, typer.Option("--workers", help="Worker counts for the throughput curve.")] = "1,2",
+    throughput_scenes: Annotated[int, typer.Option("--throughput-scenes", help="Episodes per throughput point.")]
+    = 10,
+    out_dir: Annotated[Path, typer.Option("--out", help="Directory for the CSV, Markdown, JSON and PNG files.")]
+    = Path("results/bench"),
+) -> None:
+    """Time every steerer's planning call on recorded problems: latency, ratios, INSPO's limit, scaling."""
+    from inspo_bench.bench import BenchConfig, run_benchmark, stage_count
+    from inspo_bench.report import benchmark
+
+    config = BenchConfig(suite=suite, scenes=n_scenes, steps=steps, reps=reps, warmup=warmup, threads=threads,
+                         np=np_, np_sweep=_ints("np-sweep", np_sweep), workers=_ints("workers", workers),
+                         throughput_scenes=throughput_scenes)
+    config.validate()
+    stages = stage_count(config)
+    with progress_bar() as progress:
+        bar = progress.add_task("bench", total=stages, info="")
+        started = [0]
+
+        def on_stage(text: str) -> None:  # called as each stage starts; the previous one is then done
+            progress.update(bar, completed=started[0], description=text)
+            started[0] += 1
+
+        report = run_benchmark(config, on_stage)
+        progress.update(bar, completed=stages, description="bench done")
+    for title, (header, body) in (("Planning time per control step", benchmark.latency_rows(report)),
+                                  (f"INSPO against N_p ({suite})", benchmark.scaling_rows(report)),
+                                  ("Episode throughput", benchmark.throughput_rows(report))):
+        print_table(title, header, body)
+    for line in benchmark.summary_lines(report):
+        out.print(line, highlight=False)
+    out.print(f"machine: {report.machine['cpu']}, {report.machine['host']}, {threads} torch threads")
+    for path in benchmark.write_files(report, out_dir):
+        out.print(f"wrote {path}")
+
+
+@app.command()
+def show(run_id: Annotated[int, typer.Argument(help="Run id (see `table`).")], db_url: DbOption = None) -> None:
+    """Show one run's configuration, provenance and episodes."""
+    from sqlalchemy import select
+    from sqlalchemy.orm import Session
+
+    from inspo_bench import db
+
+    engine = db.open_db(db_url)
+    with Session(engine) as session:
+        run_row = session.get(db.Run, run_id)
+        if run_row is None:
+            raise UserError(f"no run {run_id} in {db.safe_url(db.resolve_url(db_url))}")
+        episodes = list(session.scalars(select(db.Episode).where(db.Episode.run_id == run_id)
+                                        .order_by(db.Episode.scene_index)))
+    info = Table(title=f"run {run_id}", show_header=False)
+    for key in ("suite", "steerer", "params", "policy", "checkpoint_sha256", "nominal", "scene_seed", "nfe",
+                "status", "git_rev", "host", "created_at", "finished_at", "config_hash"):
+        info.add_row(key, str(getattr(run_row, key)))
+    info.add_row("versions", ", ".join(f"{k} {v}" for k, v in run_row.versions.items()))
+    out.print(info)
+    eps = Table(title=f"{len(episodes)} episodes")
+    for col in ("scene", "seed", "status", "score", "task score", "success", "violated", "viol. steps", "steps",
+                "plan s (mean ± std)", "wall s", "error"):
+        eps.add_column(col)
+    for e in episodes:
+        eps.add_row(str(e.scene_index), str(e.seed), e.status, _num(e.score), _num(e.task_score), str(e.success),
+                    str(e.violated), str(e.violation_steps), str(e.steps),
+                    f"{_num(e.plan_s_mean, 4)} ± {_num(e.plan_s_std, 4)}", _num(e.wall_s),
+                    (e.error or "").splitlines()[0] if e.error else "")
+    out.print(eps)
+
+
+def _num(value: float | None, digits: int = 1) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+

@@ -1,0 +1,84 @@
+"""What the checkpointed policy kinds share: a ConditionalUnet1D, min/max normalizers and a spec.
+
+A kind (Drifting, Diffusion Policy, ...) subclasses `UnetPolicy` and adds its sampler, its training
+loss and its `TrainOptions`; loading, saving, encoding and the spec check live here once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.features import Feature, ObsHistory
+from inspo_bench.policies.base import PolicySpec
+from inspo_bench.policies.checkpoint import build_net, load_checkpoint, load_net
+from inspo_bench.policies.nets import ConditionalUnet1D
+from inspo_bench.policies.normalize import MinMax
+
+
+@dataclass(frozen=True)
+class NoOptions:
+    """A kind with no training options of its own."""
+
+
+def spec_of(data: dict[str, Any]) -> PolicySpec:
+    """The checkpoint's spec; checkpoints written before specs were recorded observe one state vector."""
+    if "spec" in data:
+        return PolicySpec.from_dict(data["spec"])
+    cfg = data["config"]
+    return PolicySpec((Feature("state", "state", (int(cfg["obs_dim"]),)),), int(cfg["observe"]),
+                      int(cfg["predict"]), int(cfg["action_dim"]))
+
+
+class UnetPolicy:
+    """Base of the U-Net policy kinds: observation history -> FiLM condition; normalized chunks <-> world."""
+
+    kind: ClassVar[str]
+    TrainOptions: ClassVar[type] = NoOptions
+    nfe: int
+
+    def __init__(self, net: ConditionalUnet1D, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec,
+                 digest: str) -> None:
+        unsupported = [f.name for f in spec.features if f.kind != "state"]
+        if unsupported:
+            raise UserError(f"policy kind '{self.kind}' conditions on state features only, not {unsupported}")
+        self.net, self.obs_norm, self.act_norm, self.spec, self.digest = net, obs_norm, act_norm, spec, digest
+        self.name = self.kind
+        self.observe = spec.observe
+
+    @property
+    def chunk_shape(self) -> tuple[int, int]:
+        return (self.spec.predict, self.spec.action_dim)
+
+    def encode(self, obs: ObsHistory) -> torch.Tensor:
+        """The normalized state features of the T_o history, flattened: (B, T_o * D)."""
+        state = torch.cat([obs[f.name] for f in self.spec.features], dim=-1)
+        return self.obs_norm.normalize(state).flatten(1)
+
+    def expand(self, cond: torch.Tensor, batch: int) -> torch.Tensor:
+        return cond.expand(batch, -1) if len(cond) == 1 else cond
+
+    def to_world(self, chunk: torch.Tensor) -> torch.Tensor:
+        """Normalized full chunk -> world-unit actions from the current step on (chunk index T_o - 1)."""
+        return self.act_norm.unnormalize(chunk)[:, self.observe - 1:]
+
+    def loss(self, cond: torch.Tensor, target: torch.Tensor, options: Any) -> torch.Tensor:
+        """Training loss for conditions (B, C) and normalized demonstrated chunks (B, T_p, A)."""
+        raise NotImplementedError
+
+    @classmethod
+    def load(cls, path: Path, **options: Any) -> UnetPolicy:
+        data, digest = load_checkpoint(path)
+        if data["kind"] != cls.kind:
+            raise UserError(f"checkpoint {path} holds a '{data['kind']}' policy, not '{cls.kind}'")
+        return cls(load_net(data, path), MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"]),
+                   spec_of(data), digest, **options)
+
+    @classmethod
+    def untrained(cls, spec: PolicySpec, net_cfg: dict[str, Any], obs_norm: MinMax, act_norm: MinMax) -> UnetPolicy:
+        """A fresh network for training (its digest says so)."""
+        return cls(build_net(net_cfg), obs_norm, act_norm, spec, "training")

@@ -1,0 +1,108 @@
+"""What plays episodes in a process: the suite's task, the policy and the steerer, built once and reused.
+
+A `Recipe` is everything a worker needs (picklable), so local processes and Ray actors build the same
+worker from it; `run_config` is what identifies the runs a recipe makes.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from inspo_bench import registry
+from inspo_bench.episode import EpisodeResult, play_episode
+from inspo_bench.errors import UserError
+from inspo_bench.policies.base import GenerativePolicy, check_compatible
+from inspo_bench.spec import Scene, SuiteSpec, load_suite
+
+# Every episode runs with one torch thread, whatever --workers is: floating-point reductions depend on the
+# thread count, and Push-T's contact dynamics amplify 1e-7 differences into different episodes.
+EPISODE_THREADS = 1
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """Everything a worker process needs to rebuild task, policy and steerer (picklable)."""
+
+    suite_path: str
+    steerer: str
+    params: dict[str, Any] = field(default_factory=dict)
+    policy: str | None = None
+    nominal: bool = False
+    nfe: int | None = None  # multi-step policies: sampler steps
+
+
+def make_steerer(name: str, suite: SuiteSpec, params: dict[str, Any]) -> Any:
+    """The steerer with the suite's defaults for it, overridden by `params`."""
+    steerer_cls = registry.steerer_class(name)
+    defaults = suite.steerer_defaults.get(getattr(steerer_cls, "name", name), {})
+    try:
+        return steerer_cls(**{**defaults, **params})
+    except TypeError as exc:  # a steerer without a config (module:Class) rejecting a keyword
+        raise UserError(f"steerer '{name}' does not take those parameters ({exc})") from None
+
+
+def make_policy(name: str, suite: SuiteSpec, nfe: int | None) -> GenerativePolicy:
+    """The named policy for the suite; `nfe` only for a factory that takes it."""
+    factory = registry.policy_factory(name)
+    if nfe is None:
+        return factory(suite)
+    if "nfe" not in inspect.signature(factory).parameters:
+        raise UserError(f"policy '{name}' takes no --nfe (it is a one-step policy)")
+    return factory(suite, nfe=nfe)
+
+
+class Worker:
+    """Task, policy and steerer built once per process and reused for every episode."""
+
+    def __init__(self, recipe: Recipe) -> None:
+        self.recipe = recipe
+        self.suite = load_suite(recipe.suite_path)
+        self.steerer = make_steerer(recipe.steerer, self.suite, recipe.params)
+        self.policy_name = recipe.policy or self.steerer.default_policy
+        self.policy = make_policy(self.policy_name, self.suite, recipe.nfe)
+        self.task = self.suite.make_task()
+        hz = self.suite.horizons
+        check_compatible(self.policy, self.task.features, hz.observe, hz.predict, self.task.action_dim,
+                         self.suite.name)
+
+    @property
+    def steerer_id(self) -> str:
+        """The registered name (aliases resolved), or the `module:Class` the user gave."""
+        return self.recipe.steerer if ":" in self.recipe.steerer else self.steerer.name
+
+    def play(self, scene: Scene) -> EpisodeResult:
+        return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal)
+
+
+def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[str, Any]:
+    """The semantic configuration that identifies a run (and its hash)."""
+    return {
+        "suite": worker.suite.semantic(),
+        "scenes": scene_set,
+        "steerer": worker.steerer_id,
+        "steerer_version": getattr(worker.steerer, "version", 1),
+        "params": worker.steerer.params(),
+        "policy": worker.policy_name,
+        "checkpoint_sha256": worker.policy.digest,
+        "nfe": worker.policy.nfe,
+        "nominal": worker.recipe.nominal,
+        "scene_seed": scene_seed,
+    }
+
+
+_WORKER: Worker | None = None
+
+
+def init_worker(recipe: Recipe, threads: int) -> None:
+    global _WORKER
+    torch.set_num_threads(threads)
+    _WORKER = Worker(recipe)
+
+
+def play_in_worker(scene: Scene) -> EpisodeResult:
+    assert _WORKER is not None
+    return _WORKER.play(scene)
