@@ -26,7 +26,7 @@ from inspo_bench.episode import play_episode
 from inspo_bench.errors import UserError
 from inspo_bench.parallel import imap_unordered
 from inspo_bench.scenestore import suite_scenes
-from inspo_bench.spec import Scene, load_suite
+from inspo_bench.spec import Scene, SuiteSpec, load_suite
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.inspo import InspoSteerer
 from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker
@@ -42,6 +42,15 @@ class Method:
 
     def recipe(self, suite_path: str) -> Recipe:
         return Recipe(suite_path, self.steerer, self.params, self.policy, False, self.nfe)
+
+    def available(self, suite: SuiteSpec) -> bool:
+        """Whether the suite ships this method's policy (a suite without a diffusion policy skips its rows)."""
+        from inspo_bench import registry
+
+        return (self.policy or registry.steerer_class(self.steerer).default_policy) in suite.policies
+
+
+RECORDED_WITH = {"np": 32}  # the planner whose episodes define the recorded problems, whatever --np is
 
 
 def default_methods(np_: int) -> list[Method]:
@@ -109,7 +118,7 @@ class _Recorder:
 def record(suite_name: str, n_scenes: int, steps: int) -> list[RecordedEpisode]:
     """Play the first scenes with INSPO (Np 32) and keep the first `steps` planning contexts of each."""
     suite = load_suite(suite_name)
-    worker = Worker(Recipe(str(suite.path), "inspo", {"np": 32}))
+    worker = Worker(Recipe(str(suite.path), "inspo", RECORDED_WITH))
     scenes, _ = suite_scenes(suite, n_scenes, None)
     episodes = []
     for scene in scenes:
@@ -297,7 +306,7 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
     try:
         on_stage(f"recording {config.scenes} episodes")
         episodes = record(suite_path, config.scenes, config.steps)
-        runs = {m.label: MethodRun(suite_path, m) for m in bench_methods(config)}
+        runs = {m.label: MethodRun(suite_path, m) for m in bench_methods(config) if m.available(suite)}
         probes = {n: PassProbe(suite_path, n) for n in sorted({*config.np_sweep, config.np})}
         for item in [*runs.values(), *probes.values()]:
             item.warm_up(episodes, config.warmup)
@@ -314,7 +323,7 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
             rates.append(throughput(suite_path, Method("INSPO", "inspo", {"np": config.np}), scenes, workers))
     finally:
         torch.set_num_threads(previous_threads)
-    latency = [runs[m.label].timing for m in default_methods(config.np)]
+    latency = [runs[m.label].timing for m in default_methods(config.np) if m.label in runs]
     return BenchReport(config, machine(config.threads), latency, scaling[config.np],
                        [scaling[n] for n in sorted(set(config.np_sweep))], rates)
 
@@ -338,18 +347,5 @@ def stage_count(config: BenchConfig) -> int:
 def machine(threads: int) -> dict[str, Any]:
     from inspo_bench import provenance
 
-    return {"host": provenance.host(), "cpu": _cpu_model(), "torch_threads": threads,
+    return {"host": provenance.host(), "cpu": provenance.cpu_model(), "torch_threads": threads,
             "versions": provenance.versions(), "git_rev": provenance.git_rev()}
-
-
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as handle:
-            for line in handle:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    import platform
-
-    return platform.processor() or "unknown"

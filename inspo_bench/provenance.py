@@ -36,5 +36,17 @@ def versions() -> dict[str, str]:
     return found
 
 
+def cpu_model() -> str:
+    """The processor's model name: rows are exact within one CPU kind, not across kinds (README, "Machines")."""
+    try:
+        with open("/proc/cpuinfo") as handle:
+            for line in handle:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
 def host() -> str:
-    return f"{platform.node()} ({platform.machine()}, {os.cpu_count()} cpus, {platform.system()})"
+    return f"{platform.node()} ({cpu_model()}, {platform.machine()}, {os.cpu_count()} cpus, {platform.system()})"

@@ -9,11 +9,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
-
-import tomllib
 
 from inspo_bench.constraints import Region, region_from_dict
 from inspo_bench.errors import UserError

@@ -67,8 +67,13 @@ def test_executed_hits_are_violations_only_with_constraints_on(task: CanTask) ->
 
 
 def test_the_fitted_rollout_beats_a_cumulative_sum_and_is_differentiable(task: CanTask) -> None:
+    """Measured here on the shipped demonstrations, then compared with what the fit recorded beside them."""
+    dataset = rollout.COEFFS_FILE.with_name("can_demos.npz")
+    fitted = rollout.prediction_error(dataset, rollout.load())
+    naive = rollout.prediction_error(dataset, rollout.Coefficients(1.0, 0.0, 1.0, 0.0))  # cumulative sum
+    assert fitted["mean_m"] < 0.25 * naive["mean_m"]
     record = json.loads(rollout.COEFFS_FILE.read_text())["chunk_error"]
-    assert record["mean_m"] < 0.25 * record["cumulative_sum_mean_m"]
+    assert fitted["mean_m"] == pytest.approx(record["mean_m"], rel=1e-5)  # the recorded fit is the shipped one
     task.reset(SCENE)
     actions = torch.zeros(3, 16, 7, requires_grad=True)
     features = task.predictor()(actions)

@@ -26,8 +26,11 @@ def test_keep_out_violation_sign_margin_and_gradients() -> None:
     assert keep.violation(points, margin=2.0)[1] > 0
     v.sum().backward()
     assert torch.isfinite(points.grad).all()
-    both = total_violation([keep, KeepOut(Rect((100.0, 0.0), (5.0, 5.0)), 15.0)], points)
-    assert both.shape == (3,)
+    rect = KeepOut(Rect((100.0, 0.0), (5.0, 5.0)), 15.0)
+    inside_rect = torch.cat([points.detach(), torch.tensor([[100.0, 0.0]])])
+    both = total_violation([keep, rect], inside_rect)
+    # The largest violation per point: the circle's for the first three, the rectangle's (15 + 5) for the last.
+    assert torch.allclose(both, torch.tensor([1.0, -1.0, 25.0, 20.0]))
 
 
 @pytest.mark.parametrize("bad", [{"kind": "hexagon", "center": [0, 0]}, {"kind": "circle", "center": [0, 0]},

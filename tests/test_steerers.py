@@ -46,7 +46,8 @@ def test_inspo_finds_a_feasible_chunk_and_warm_starts_half() -> None:
     ctx, _ = _context()
     steerer = InspoSteerer(np=8, kmin=1, kmax=60, eta=2.0, lambda_c=0.05)
     plan = steerer.plan(ctx)
-    assert plan.info["feasible"] and plan.info["iterations"] >= 1
+    # The straight line starts 10+ px inside the region (test_unsteered_line_violates): only descent escapes it.
+    assert plan.info["feasible"] and plan.info["iterations"] > 1
     assert _exec_violation(ctx, plan.actions) <= 0
     assert steerer.warm is not None and len(steerer.warm[0]) == 4
     second = steerer.plan(_context(seed=1)[0])  # warm pairs carried into the next control step

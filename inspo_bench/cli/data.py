@@ -59,7 +59,7 @@ def scenes(
         sys.stdout.write(scenes_json(spec.task, spec.scene_seed if seed is None else seed, found) + "\n")
         return
     table = Table(title=f"{spec.task} scenes ({'frozen' if seed is None else f'seed {seed}'})")
-    for col in ("index", "seed", "start (agent xy, block xy, angle)", "regions"):
+    for col in ("index", "seed", "start state", "regions"):
         table.add_column(col)
     for s in found:
         regions = "; ".join(_region_text(r.to_dict()) for r in s.regions)
@@ -163,3 +163,29 @@ def _kind_options(group: int | None, grouping: str | None, items: list[str]) -> 
 
     named = {"group": group, "grouping": grouping}
     return {**{k: v for k, v in named.items() if v is not None}, **parse_params(items)}
+
+
+@app.command()
+def check(
+    suite: Annotated[str, typer.Option("--suite", help="Suite name or path to a suite TOML file.")],
+    policy: Annotated[str | None, typer.Option("--policy", help="Also check this policy (name or module:factory).")]
+    = None,
+    nfe: Annotated[int | None, typer.Option("--nfe", help="Sampler steps for a multi-step policy.")] = None,
+) -> None:
+    """Conformance: the suite's task (features, reset determinism, rollout vs simulator) and a policy."""
+    from inspo_bench.conformance import ConformanceError, check_policy, check_task
+    from inspo_bench.scenestore import frozen_scenes
+    from inspo_bench.spec import load_suite
+    from inspo_bench.worker import make_policy
+
+    spec = load_suite(suite)
+    scene = frozen_scenes(spec, 1)[0][0]
+    try:
+        measured = check_task(spec, scene)
+        out.print(f"task {spec.task}: ok (rollout within {measured['rollout_max_error']:.3g} of the simulator "
+                  f"over {spec.horizons.predict} steps)")
+        if policy is not None:
+            check_policy(make_policy(policy, spec, nfe), spec, scene)
+            out.print(f"policy {policy}: ok")
+    except ConformanceError as exc:
+        raise UserError(f"conformance: {exc}") from None

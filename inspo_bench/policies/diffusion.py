@@ -8,6 +8,7 @@ GuidablePolicy it lets a guide move the predicted noise at every denoising step.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 
@@ -23,8 +24,8 @@ class DiffusionPolicy(UnetPolicy):
     kind = "diffusion"
 
     def __init__(self, net: ConditionalUnet1D, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec, digest: str,
-                 nfe: int = 100) -> None:
-        super().__init__(net, obs_norm, act_norm, spec, digest)
+                 net_config: dict[str, Any], nfe: int = 100) -> None:
+        super().__init__(net, obs_norm, act_norm, spec, digest, net_config)
         self.schedule = Schedule()
         if isinstance(nfe, bool) or not isinstance(nfe, int) or nfe < 1 or self.schedule.steps % nfe:
             raise UserError(f"--nfe must divide {self.schedule.steps}, got {nfe}")

@@ -24,7 +24,7 @@ import torch
 from inspo_bench import registry
 from inspo_bench.errors import UserError
 from inspo_bench.policies.base import PolicySpec
-from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint, save_checkpoint
+from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
 from inspo_bench.policies.data import load_windows
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.spec import Scene, derive_seed, load_suite
@@ -153,11 +153,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
     optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)
     out = out or CHECKPOINT_DIR / f"{suite_name}_{cfg.kind}.pt"
 
-    def as_policy(model: torch.nn.Module) -> Any:
-        return kind_cls(model, policy.obs_norm, policy.act_norm, spec, "training")
-
     def save() -> str:
-        return save_checkpoint(out, cfg.kind, net_cfg, ema.shadow, policy.obs_norm, policy.act_norm, spec.to_dict())
+        return policy.save(out, ema.shadow)
 
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
         return policy.loss(policy.encode({k: v[idx] for k, v in conds.items()}), actions[idx], options)
@@ -181,14 +178,14 @@ def train(cfg: TrainConfig, out: Path | None = None,
         record: dict[str, Any] = {"step": step, "loss": float(loss.detach()), "seconds": time.perf_counter() - start,
                                   "samples_per_s": seen / (time.perf_counter() - start)}
         if cfg.eval_every and step % cfg.eval_every == 0:
-            record["eval_score"] = evaluate_policy(as_policy(ema.shadow), suite_name, held[: cfg.eval_episodes])
+            record["eval_score"] = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.eval_episodes])
             evals.append({"step": step, "score": record["eval_score"]})
             save()  # progress survives
         if on_log is not None:
             on_log(record)
     seconds = time.perf_counter() - start
     digest = save()
-    final = evaluate_policy(as_policy(ema.shadow), suite_name, held[: cfg.final_eval_episodes])
+    final = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.final_eval_episodes])
     card = {"checkpoint": out.name, "sha256": digest, "kind": cfg.kind, "command": cfg.command,
             "data": {"path": dataset.name, "sha256": windows.digest, "episodes": windows.episodes,
                      "windows": len(actions)},

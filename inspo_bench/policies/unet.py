@@ -15,7 +15,7 @@ import torch
 from inspo_bench.errors import UserError
 from inspo_bench.features import Feature, ObsHistory
 from inspo_bench.policies.base import PolicySpec
-from inspo_bench.policies.checkpoint import build_net, load_checkpoint, load_net
+from inspo_bench.policies.checkpoint import build_net, load_checkpoint, load_net, save_checkpoint
 from inspo_bench.policies.nets import ConditionalUnet1D
 from inspo_bench.policies.normalize import MinMax
 
@@ -42,11 +42,12 @@ class UnetPolicy:
     nfe: int
 
     def __init__(self, net: ConditionalUnet1D, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec,
-                 digest: str) -> None:
+                 digest: str, net_config: dict[str, Any]) -> None:
         unsupported = [f.name for f in spec.features if f.kind != "state"]
         if unsupported:
             raise UserError(f"policy kind '{self.kind}' conditions on state features only, not {unsupported}")
         self.net, self.obs_norm, self.act_norm, self.spec, self.digest = net, obs_norm, act_norm, spec, digest
+        self.net_config = net_config
         self.name = self.kind
         self.observe = spec.observe
 
@@ -76,9 +77,18 @@ class UnetPolicy:
         if data["kind"] != cls.kind:
             raise UserError(f"checkpoint {path} holds a '{data['kind']}' policy, not '{cls.kind}'")
         return cls(load_net(data, path), MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"]),
-                   spec_of(data), digest, **options)
+                   spec_of(data), digest, data["config"], **options)
+
+    def save(self, path: Path, net: torch.nn.Module | None = None) -> str:
+        """Write this policy (or `net`'s weights in its place, e.g. the EMA copy) as a checkpoint; its sha256."""
+        return save_checkpoint(path, self.kind, self.net_config, net or self.net, self.obs_norm, self.act_norm,
+                               self.spec.to_dict())
+
+    def with_net(self, net: torch.nn.Module) -> UnetPolicy:
+        """The same policy around other weights (training evaluates its EMA copy this way)."""
+        return type(self)(net, self.obs_norm, self.act_norm, self.spec, "training", self.net_config)
 
     @classmethod
     def untrained(cls, spec: PolicySpec, net_cfg: dict[str, Any], obs_norm: MinMax, act_norm: MinMax) -> UnetPolicy:
         """A fresh network for training (its digest says so)."""
-        return cls(build_net(net_cfg), obs_norm, act_norm, spec, "training")
+        return cls(build_net(net_cfg), obs_norm, act_norm, spec, "training", net_cfg)

@@ -1,0 +1,100 @@
+"""Conformance checks in the spirit of Gymnasium's `check_env`: what the harness assumes of a task and a policy.
+
+`check_task` and `check_policy` raise `ConformanceError` naming the first broken assumption; the tests
+run them for every registered task and shipped policy, and `inspo-bench check` runs them for yours.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from inspo_bench.features import check_observation, stack_history
+from inspo_bench.policies.base import GenerativePolicy
+from inspo_bench.spec import Scene, SuiteSpec
+
+
+class ConformanceError(AssertionError):
+    """A task or policy breaks an assumption the runner and the steerers rely on."""
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConformanceError(message)
+
+
+def _same(a: Any, b: Any) -> bool:
+    return sorted(a) == sorted(b) and all(np.array_equal(np.asarray(a[k]), np.asarray(b[k])) for k in a)
+
+
+def check_task(suite: SuiteSpec, scene: Scene, steps: int | None = None, seed: int = 0) -> dict[str, float]:
+    """Features and dtypes, reset determinism, and the rollout model against the simulator on one chunk.
+
+    Returns what was measured (the rollout's largest error over the chunk)."""
+    task = suite.make_task()
+    names = [f.name for f in task.features]
+    _require(len(names) > 0 and len(set(names)) == len(names), f"features must be named uniquely: {names}")
+    _require(task.action_dim > 0 and task.action_low < task.action_high, "action_dim > 0 and low < high")
+    steps = steps or suite.horizons.predict
+    task.reset(scene, constraints_on=True)
+    first = task.observation()
+    try:
+        check_observation(task.features, first)
+    except ValueError as exc:
+        raise ConformanceError(f"observation after reset: {exc}") from None
+    chunk = np.asarray(task.probe_actions(np.random.default_rng(seed), steps), dtype=np.float64)
+    _require(chunk.shape == (steps, task.action_dim), f"probe_actions gave {chunk.shape}")
+    predicted = task.predictor()(torch.as_tensor(chunk, dtype=torch.float32)[None])
+    _require(predicted.dim() == 4 and predicted.shape[:2] == (1, steps),
+             f"predictor must map (B, T, A) to (B, T, S, F), got {tuple(predicted.shape)}")
+    for constraint in task.constraints:
+        shape = tuple(constraint.violation(predicted).shape)
+        _require(shape == tuple(predicted.shape[:3]), f"{type(constraint).__name__}.violation gave {shape}")
+    outcomes = [task.step(action) for action in chunk]
+    true = np.stack([np.asarray(o.features) for o in outcomes])
+    _require(true.shape == tuple(predicted.shape[1:]), f"StepOutcome.features {true.shape} do not match the "
+                                                       f"rollout's steps {tuple(predicted.shape[1:])}")
+    error = float(np.abs(true - predicted[0].double().numpy()).max())
+    _require(error <= task.rollout_tolerance, f"rollout model off by {error:.4g} over {steps} steps (tolerance "
+                                              f"{task.rollout_tolerance:g})")
+    after = task.observation()
+    task.reset(scene, constraints_on=True)
+    _require(_same(task.observation(), first), "reset to the same scene gave a different observation")
+    again = [task.step(action) for action in chunk]
+    _require([o.task_score for o in again] == [o.task_score for o in outcomes] and _same(task.observation(), after),
+             "the same scene and actions gave different outcomes after a second reset")
+    return {"rollout_max_error": error}
+
+
+def check_policy(policy: GenerativePolicy, suite: SuiteSpec, scene: Scene, batch: int = 3) -> None:
+    """Spec against the suite, shapes and finiteness, determinism in the noise, and (for a policy that can
+    save itself) a checkpoint round trip that reproduces its samples."""
+    from inspo_bench.policies.base import check_compatible
+
+    task = suite.make_task()
+    hz = suite.horizons
+    check_compatible(policy, task.features, hz.observe, hz.predict, task.action_dim, suite.name)
+    task.reset(scene, constraints_on=False)
+    obs = stack_history(task.features, [task.observation()] * hz.observe)
+    noise = torch.randn((batch, *policy.noise_shape), generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        cond = policy.encode(obs)
+        actions = policy.sample(cond, noise)
+        repeat = policy.sample(policy.encode(obs), noise.clone())
+    expected = (batch, hz.predict - hz.observe + 1, task.action_dim)
+    _require(tuple(actions.shape) == expected, f"sample gave {tuple(actions.shape)}, expected {expected}")
+    _require(bool(torch.isfinite(actions).all()), "sample gave non-finite actions")
+    _require(torch.equal(actions, repeat), "the same observation and noise gave different chunks")
+    _require(not torch.equal(actions[0], actions[1]), "different noise gave the same chunk")
+    if hasattr(policy, "save"):
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "policy.pt"
+            policy.save(path)
+            reloaded = type(policy).load(path, **({"nfe": policy.nfe} if policy.nfe > 1 else {}))
+        with torch.no_grad():
+            _require(torch.equal(reloaded.sample(reloaded.encode(obs), noise), actions),
+                     "a saved and reloaded checkpoint samples differently")

@@ -1,0 +1,53 @@
+"""A database written before steerer configs and versions (tests/data/legacy_v1.db, made by the harness at
+886155c on the smoke suite) keeps resuming, and `table` prints what it printed then."""
+
+from __future__ import annotations
+
+import shutil
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+DATA = Path(__file__).parent / "data"
+# The commands that made legacy_v1.db, in its flag spelling (--param was the only way to set feasible_on).
+COMMANDS = [
+    ("--steerer", "none", "--nominal"),
+    ("--steerer", "none"),
+    ("--steerer", "best_of_n"),
+    ("--steerer", "projection"),
+    ("--steerer", "inspo", "--np", "8"),
+    ("--steerer", "inspo", "--np", "8", "--param", "feasible_on=chunk", "--param", "max_step=0.5"),
+    ("--steerer", "guided", "--nfe", "10", "--w", "30"),
+]
+
+
+@pytest.fixture
+def legacy(isolated: Path) -> str:
+    path = isolated / "legacy.db"
+    shutil.copy(DATA / "legacy_v1.db", path)
+    return f"sqlite:///{path}"
+
+
+@pytest.mark.parametrize("args", COMMANDS, ids=[" ".join(a) for a in COMMANDS])
+def test_old_runs_resume_without_replaying(cli, legacy: str, args: tuple[str, ...]) -> None:
+    code, out, err = cli("run", "--suite", "smoke", *args, "--db", legacy)
+    assert code == 0, err
+    assert "0 episodes played, 2 already done" in out
+
+
+def test_old_runs_are_adopted_under_their_new_identity(cli, legacy: str) -> None:
+    path = legacy.removeprefix("sqlite:///")
+    before = sqlite3.connect(path).execute("select count(*) from runs").fetchone()[0]
+    code, _, err = cli("run", "--suite", "smoke", "--steerer", "inspo", "--np", "8", "--feasible-on", "chunk",
+                       "--max-step", "0.5", "--db", legacy)
+    assert code == 0, err
+    rows = sqlite3.connect(path).execute("select count(*), sum(config like '%steerer_version%') from runs").fetchone()
+    assert rows[0] == before  # no new run: the new flags name the old run
+    assert rows[1] == 1  # only the adopted run was rewritten
+
+
+def test_table_of_an_old_database_is_unchanged(cli, legacy: str) -> None:
+    code, out, err = cli("table", "--suite", "smoke", "--format", "markdown", "--db", legacy)
+    assert code == 0, err
+    assert out == (DATA / "legacy_v1_table.md").read_text()
