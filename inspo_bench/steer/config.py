@@ -68,6 +68,7 @@ class ConfiguredSteerer:
 
     def __init__(self, **params: Any) -> None:
         self.config = self.Config.build(self.name, params)
+        self.reset()
 
     def params(self) -> dict[str, Any]:
         """Every parameter, defaults included: they identify the run."""

@@ -63,12 +63,8 @@ class InspoSteerer(ConfiguredSteerer):
     order = 4
     Config = InspoConfig
 
-    def __init__(self, **params: object) -> None:
-        super().__init__(**params)
-        self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
-
     def reset(self) -> None:
-        self.warm = None
+        self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def _initial(self, ctx: PlanContext) -> tuple[torch.Tensor, torch.Tensor]:
         """(particles, references): warm pairs first, then fresh Gaussian samples (x = x_ref)."""

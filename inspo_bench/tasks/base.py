@@ -76,6 +76,15 @@ class TaskPackage:
     heldout_start: str = ""  # f(np.random.Generator) -> start state (obstacle-free held-out evaluation)
     demo_episode: str = ""  # f(seed, index) -> one expert demonstration (see demos.py)
 
+    @staticmethod
+    def shipped(package: str, task_class: str, score_label: str, length_unit: str) -> TaskPackage:
+        """A task package laid out as the shipped ones are: `task.py` holds the task class, `scenes.py`
+        `generate_scene` and `random_start`, `demos.py` `demo_episode`."""
+        return TaskPackage(name=package.rsplit(".", 1)[-1], task=f"{package}.task:{task_class}",
+                           score_label=score_label, length_unit=length_unit,
+                           scene_generator=f"{package}.scenes:generate_scene",
+                           heldout_start=f"{package}.scenes:random_start", demo_episode=f"{package}.demos:demo_episode")
+
     def load(self, what: str) -> Any:
         from inspo_bench.errors import UserError
         from inspo_bench.registry import load_object
