@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean
+.PHONY: install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -53,7 +53,7 @@ paper-pusht: install
 	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 --nominal && \
 	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 || exit 1; done
 	$(BENCH) run --suite pusht --steerer best_of_n --workers 2
-	$(BENCH) run --suite pusht --steerer projection --workers 2
+	$(BENCH) run --suite pusht --steerer projection --target rollout,waypoints --workers 2
 	$(BENCH) run --suite pusht --steerer inspo --np 8,16,32 --workers 2
 	$(BENCH) run --suite pusht --steerer guided --nfe 10,100 --w $(GUIDED_W) --workers 2
 	$(BENCH) table --suite pusht --out results/pusht_table.md
@@ -104,10 +104,32 @@ paper-can: install
 	$(BENCH) run --suite can --steerer none --policy drifting --workers 2
 	$(BENCH) run --suite can --steerer inspo --np 32 --workers 2
 	$(BENCH) run --suite can --steerer best_of_n --workers 2
-	$(BENCH) run --suite can --steerer projection --workers 2
+	$(BENCH) run --suite can --steerer projection --target rollout,waypoints --workers 2
 	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2 --nominal
 	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2
 	$(BENCH) run --suite can --steerer guided --nfe 10,100 --w $(CAN_GUIDED_W) --workers 2
 	$(BENCH) run --suite can --steerer inspo --np 8,16 --workers 2
 	$(BENCH) table --suite can --out results/can_table.md
 	$(BENCH) table --suite can --format latex --out results/can_table.tex
+
+# Held-out evidence: three generated scene sets of 20 scenes each (never the frozen 50) per task, every
+# method at its default (guided NFE 10 at the w that Tables I and II found best), tables per set.
+HELDOUT_SEEDS ?= 101 102 103
+HELDOUT_DB ?= sqlite:///results/heldout.db
+heldout: heldout-pusht heldout-can
+
+heldout-pusht: install
+	$(MAKE) --no-print-directory _heldout SUITE=pusht GUIDED=3
+
+heldout-can: install
+	$(MAKE) --no-print-directory _heldout SUITE=can GUIDED=100
+
+_heldout:
+	for s in $(HELDOUT_SEEDS); do \
+	  $(BENCH) scenes $(SUITE) --seed $$s --n 20 --workers 2 > /dev/null && \
+	  for a in "--steerer none --nominal" "--steerer none" "--steerer best_of_n" \
+	           "--steerer projection --target rollout,waypoints" "--steerer guided --nfe 10 --w $(GUIDED)" \
+	           "--steerer inspo --np 8,16,32"; do \
+	    $(BENCH) run --suite $(SUITE) --scene-seed $$s --scenes 20 $$a --workers 2 --db $(HELDOUT_DB) || exit 1; \
+	  done; done
+	$(BENCH) table --suite $(SUITE) --db $(HELDOUT_DB) --format markdown --out results/heldout_$(SUITE).md

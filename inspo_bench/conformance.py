@@ -54,6 +54,7 @@ def check_task(suite: SuiteSpec, scene: Scene, steps: int | None = None, seed: i
     for constraint in task.constraints:
         shape = tuple(constraint.violation(predicted).shape)
         _require(shape == tuple(predicted.shape[:3]), f"{type(constraint).__name__}.violation gave {shape}")
+    _check_optional_parts(task, steps, predicted.shape)
     outcomes = [task.step(action) for action in chunk]
     true = np.stack([np.asarray(o.features) for o in outcomes])
     _require(true.shape == tuple(predicted.shape[1:]), f"StepOutcome.features {true.shape} do not match the "
@@ -68,6 +69,20 @@ def check_task(suite: SuiteSpec, scene: Scene, steps: int | None = None, seed: i
     _require([o.task_score for o in again] == [o.task_score for o in outcomes] and _same(task.observation(), after),
              "the same scene and actions gave different outcomes after a second reset")
     return {"rollout_max_error": error}
+
+
+def _check_optional_parts(task: Any, steps: int, predicted: torch.Size) -> None:
+    """A holding chunk inside the action bounds; waypoint features like the rollout's (any S per step)."""
+    if hasattr(task, "holding_chunk"):
+        hold = np.asarray(task.holding_chunk(steps))
+        _require(hold.shape == (steps, task.action_dim) and bool(np.isfinite(hold).all())
+                 and hold.min() >= task.action_low and hold.max() <= task.action_high,
+                 f"holding_chunk gave {hold.shape} or values outside the action bounds")
+    if hasattr(task, "waypoints"):
+        probe = torch.zeros((1, steps, task.action_dim)) + (task.action_low + task.action_high) / 2
+        shape = tuple(task.waypoints()(probe).shape)
+        _require(len(shape) == 4 and shape[:2] == (1, steps) and shape[-1] == predicted[-1],
+                 f"waypoints gave {shape}, not (1, T, S, {predicted[-1]})")
 
 
 def check_policy(policy: GenerativePolicy, suite: SuiteSpec, scene: Scene, batch: int = 3) -> None:

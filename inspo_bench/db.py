@@ -160,12 +160,13 @@ def get_or_create_run(engine: Engine, config_hash: str, fields: dict[str, Any],
     """The run of this configuration, created if new; two drivers creating it at once get the same row.
 
     `upgrade` rewrites a stored config made by an older version of the harness into today's form; a run
-    whose rewritten config hashes to `config_hash` is the same run, adopted under its new hash."""
+    whose rewritten config hashes to `config_hash` is the same run, adopted under its new hash (a config
+    already in today's form rewrites to itself, so it never matches here: it was found by its hash)."""
     for attempt in range(2):
         with Session(engine, expire_on_commit=False) as session:
             run = session.scalars(select(Run).where(Run.config_hash == config_hash)).first()
             if run is None and upgrade is not None:
-                run = _adopt_legacy(session, config_hash, fields, upgrade)
+                run = _adopt_stored(session, config_hash, fields, upgrade)
             if run is None:
                 run = Run(config_hash=config_hash, **fields)
                 session.add(run)
@@ -182,7 +183,7 @@ def get_or_create_run(engine: Engine, config_hash: str, fields: dict[str, Any],
     raise AssertionError("unreachable")
 
 
-def _adopt_legacy(session: Session, config_hash: str, fields: dict[str, Any],
+def _adopt_stored(session: Session, config_hash: str, fields: dict[str, Any],
                   upgrade: Callable[[dict[str, Any]], dict[str, Any] | None]) -> Run | None:
     for run in session.scalars(select(Run).where(Run.suite == fields["suite"])):
         new = upgrade(run.config)

@@ -67,13 +67,16 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
     steerer.reset()
     generator = torch.Generator().manual_seed(scene.seed)
     history = deque([task.observation()] * hz.observe, maxlen=hz.observe)
+    chunk_length = hz.predict - hz.observe + 1  # the actions a policy returns from the current step on
     would_violate = 0
     plan_infos: list[dict[str, Any]] = []
+    violating_plans: list[int] = []  # control steps (from 1) whose executed actions broke a constraint
     while result.steps < suite.max_steps and not result.task_success:
         ctx = PlanContext(policy=policy, obs=stack_history(task.features, history),
                           predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
                           execute=hz.execute, generator=generator,
-                          bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit)
+                          bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit,
+                          hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"))
         tic = time.perf_counter()
         plan = steerer.plan(ctx)
         result.plan_s.append(time.perf_counter() - tic)
@@ -88,13 +91,21 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
             result.task_score = max(result.task_score, outcome.task_score)
             result.task_success = result.task_success or outcome.success
             result.violation_steps += int(outcome.violated)
+            if outcome.violated and violating_plans[-1:] != [result.control_steps]:
+                violating_plans.append(result.control_steps)
             would_violate += int(outcome.overlap)
             history.append(task.observation())
             if result.task_success or result.steps >= suite.max_steps:
                 break
     result.violated = result.violation_steps > 0
     result.extra = {"constraint_overlap_steps": would_violate, "plan_s": [round(t, 6) for t in result.plan_s],
-                    "plan_info": _summarize(plan_infos)}
+                    "plan_info": _summarize(plan_infos), "violating_control_steps": violating_plans}
+
+
+def _optional(task: Task, method: str, *args: Any) -> Any:
+    """An optional part of the Task protocol (holding chunk, waypoint model): None for a task without it."""
+    found = getattr(task, method, None)
+    return None if found is None else found(*args)
 
 
 def _summarize(infos: list[dict[str, Any]]) -> dict[str, Any]:

@@ -1,15 +1,15 @@
-"""Run identity across versions: how a run made before steerer versions is found again.
+"""Run identity across versions: how a run stored by an earlier version of the harness is found again.
 
-A run's config names its steerer's `steerer_version` and *every* parameter. Runs made before that left
-the version out and omitted parameters added later whenever they stood at their defaults; such a run is
-version 1 of its steerer with those defaults, so `legacy_upgrade` rewrites its stored config in today's
-form, and the database adopts it when the rewritten config hashes to the run being asked for.
+A run's config names its steerer's `steerer_version` and *every* parameter. A stored config may lack
+parameters added since (and, before versions existed, the version itself: that is version 1). Such a run
+had, for each missing parameter, the value the steerer declares in `introduced` (the one that plans as
+before the parameter existed), so `upgrade` rewrites its stored config in today's form, and the
+database adopts the run when the rewritten config hashes to the run being asked for.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import MISSING, fields
 from typing import TYPE_CHECKING, Any
 
 from inspo_bench import registry
@@ -20,17 +20,20 @@ if TYPE_CHECKING:
 Upgrade = Callable[[dict[str, Any]], dict[str, Any] | None]
 
 
-def legacy_upgrade(worker: Worker) -> Upgrade:
-    """For this worker's steerer: an old stored config -> today's form (None: not a legacy config)."""
-    config_cls = getattr(type(worker.steerer), "Config", None)
-    defaults = {} if config_cls is None else {f.name: f.default for f in fields(config_cls) if f.default is not MISSING}
+def stored_upgrade(worker: Worker) -> Upgrade:
+    """For this worker's steerer: a stored config -> today's form (None: it cannot be this steerer's run)."""
     version = getattr(worker.steerer, "version", 1)
+    introduced = getattr(worker.steerer, "introduced", {})
+    current = set(worker.steerer.params())
 
     def upgrade(old: dict[str, Any]) -> dict[str, Any] | None:
-        if "steerer_version" in old or version != 1:
+        if old.get("steerer_version", 1) != version:
+            return None
+        params = {**{k: v for k, v in introduced.items() if k in current}, **old.get("params", {})}
+        if set(params) != current:
             return None
         name = old.get("steerer", "")
-        return {**old, "steerer": registry.STEERER_ALIASES.get(name, name), "steerer_version": 1,
-                "params": {**defaults, **old.get("params", {})}}
+        return {**old, "steerer": registry.STEERER_ALIASES.get(name, name), "steerer_version": version,
+                "params": params}
 
     return upgrade

@@ -19,7 +19,7 @@ from sqlalchemy.exc import SQLAlchemyError
 from inspo_bench import db, provenance
 from inspo_bench.episode import EpisodeResult
 from inspo_bench.errors import UserError
-from inspo_bench.identity import legacy_upgrade
+from inspo_bench.identity import stored_upgrade
 from inspo_bench.parallel import imap_unordered
 from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, config_hash, load_suite
@@ -77,7 +77,7 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
     engine = db.open_db(url)
     try:
         run = db.get_or_create_run(engine, config_hash(config), _run_fields(worker, config, scene_seed),
-                                   legacy_upgrade(worker))
+                                   stored_upgrade(worker))
         done = db.finished_scenes(engine, run.id)
     except SQLAlchemyError as exc:
         raise db.db_error(exc, url) from None

@@ -83,3 +83,16 @@ def test_steering_the_outside_task_avoids_the_disc_the_policy_runs_into(cli) -> 
     cr = {r["steerer"]: float(r["cr"]) for r in frame}
     success = {r["steerer"]: int(r["success"]) for r in frame}
     assert cr["none"] > 0 and cr["inspo"] == 0.0 and success["inspo"] >= success["none"]
+
+
+def test_an_outside_steerer_runs_with_its_own_parameters_and_table_label(cli) -> None:
+    base = ("run", "--suite", TINY, "--steerer", "tiny_task:ScaledNoise", "--policy", "tiny_task:tiny_policy")
+    for scale in ("0", "1"):
+        code, out, err = cli(*base, "--param", f"scale={scale}")
+        assert code == 0 and "3 episodes played" in out, err
+    code, _, err = cli(*base, "--param", "scale=-1")
+    assert code == 2 and "--scale must be a non-negative" in err
+    code, _, err = cli(*base, "--param", "colour=red")
+    assert code == 2 and "has no parameter 'colour'" in err
+    code, out, _ = cli("table", "--suite", "tiny", "--format", "markdown")
+    assert "| Scaled noise | 2 | scale=0 |" in out and "| Scaled noise | 2 | scale=1 |" in out

@@ -11,13 +11,17 @@ import pytest
 
 DATA = Path(__file__).parent / "data"
 # The commands that made legacy_v1.db, in its flag spelling (--param was the only way to set feasible_on).
+# INSPO's defaults have changed since (fallback verified, max_step 0.5), so its commands spell out the
+# values those runs had; without them the same command now means a new run.
+OLD_INSPO = ("--fallback", "least-violating", "--max-step", "0")
 COMMANDS = [
     ("--steerer", "none", "--nominal"),
     ("--steerer", "none"),
     ("--steerer", "best_of_n"),
     ("--steerer", "projection"),
-    ("--steerer", "inspo", "--np", "8"),
-    ("--steerer", "inspo", "--np", "8", "--param", "feasible_on=chunk", "--param", "max_step=0.5"),
+    ("--steerer", "inspo", "--np", "8", *OLD_INSPO),
+    ("--steerer", "inspo", "--np", "8", "--fallback", "least-violating", "--param", "feasible_on=chunk",
+     "--param", "max_step=0.5"),
     ("--steerer", "guided", "--nfe", "10", "--w", "30"),
 ]
 
@@ -40,7 +44,7 @@ def test_old_runs_are_adopted_under_their_new_identity(cli, legacy: str) -> None
     path = legacy.removeprefix("sqlite:///")
     before = sqlite3.connect(path).execute("select count(*) from runs").fetchone()[0]
     code, _, err = cli("run", "--suite", "smoke", "--steerer", "inspo", "--np", "8", "--feasible-on", "chunk",
-                       "--max-step", "0.5", "--db", legacy)
+                       "--max-step", "0.5", "--fallback", "least-violating", "--db", legacy)
     assert code == 0, err
     rows = sqlite3.connect(path).execute("select count(*), sum(config like '%steerer_version%') from runs").fetchone()
     assert rows[0] == before  # no new run: the new flags name the old run
@@ -51,3 +55,9 @@ def test_table_of_an_old_database_is_unchanged(cli, legacy: str) -> None:
     code, out, err = cli("table", "--suite", "smoke", "--format", "markdown", "--db", legacy)
     assert code == 0, err
     assert out == (DATA / "legacy_v1_table.md").read_text()
+
+
+def test_todays_defaults_are_a_new_run_not_an_old_one(cli, legacy: str) -> None:
+    code, out, err = cli("run", "--suite", "smoke", "--steerer", "inspo", "--np", "8", "--db", legacy)
+    assert code == 0, err
+    assert "2 episodes played, 0 already done" in out

@@ -126,3 +126,46 @@ def test_max_step_bounds_each_particles_step() -> None:
     moved = InspoSteerer(np=3, max_step=0.5).descend(x, total) - x.detach()
     assert torch.all(moved.flatten(1).norm(dim=-1) <= 0.5 * 32 ** 0.5 + 1e-4)
     assert InspoSteerer(np=3, max_step=0.5).params()["max_step"] == 0.5
+
+
+def test_verified_backup_runs_the_holding_chunk_when_no_particle_is_feasible() -> None:
+    """Tiny steps cannot leave the region; the holding chunk (stay where the agent is, 150 px before the
+    region) is checked on the rollout model and runs instead of the least-violating particle."""
+    ctx, task = _context()
+    ctx.hold = task.holding_chunk(16)
+    plan = InspoSteerer(np=4, kmin=2, kmax=3, eta=1e-6, fallback="verified").plan(ctx)
+    assert plan.info["n_feasible"] == 0 and plan.info["backup"] == 2 and plan.info["feasible"]
+    np.testing.assert_allclose(plan.actions, ctx.hold, atol=1e-4)
+    assert _exec_violation(ctx, plan.actions) <= 0
+    old = InspoSteerer(np=4, kmin=2, kmax=3, eta=1e-6, fallback="least-violating").plan(ctx)
+    assert old.info["backup"] == 3 and not old.info["feasible"] and _exec_violation(ctx, old.actions) > 0
+
+
+def test_verified_backup_prefers_the_previous_plans_remainder_and_checks_it() -> None:
+    ctx, task = _context()
+    ctx.hold = task.holding_chunk(16)
+    steerer = InspoSteerer(np=4, kmin=2, kmax=3, eta=1e-6)
+    steerer.previous = torch.as_tensor(ctx.hold, dtype=torch.float32) + 1.0  # a feasible earlier plan
+    plan = steerer.plan(ctx)
+    assert plan.info["backup"] == 1
+    np.testing.assert_allclose(plan.actions, ctx.hold + 1.0, atol=1e-4)
+    steerer.previous = torch.full((16, 2), 250.0)  # a remainder inside the region: refused, the hold runs
+    assert steerer.plan(ctx).info["backup"] == 2
+
+
+def test_nothing_verified_runs_the_least_violating_particle_and_says_so() -> None:
+    ctx, _ = _context()
+    ctx.hold = np.full((16, 2), 250.0)  # a "holding chunk" inside the region
+    plan = InspoSteerer(np=4, kmin=2, kmax=3, eta=1e-6).plan(ctx)
+    assert plan.info["backup"] == 3 and not plan.info["feasible"] and plan.info["nonfinite"] == 0
+
+
+def test_waypoint_projection_moves_the_commanded_waypoints_out_of_the_region() -> None:
+    ctx, task = _context()
+    ctx.waypoints = task.waypoints()
+    plan = ProjectionSteerer(target="waypoints").plan(ctx)
+    assert plan.info["solved"]
+    waypoint_violation = total_violation(ctx.constraints, ctx.waypoints(torch.as_tensor(plan.actions)[None]))
+    assert float(waypoint_violation.max()) <= 1e-3  # every commanded target keeps the disc out of the region
+    with pytest.raises(UserError):
+        ProjectionSteerer(target="somewhere")

@@ -9,6 +9,7 @@ tests/data/tiny.toml (`task = "tiny_task:PACKAGE"`): one package and one suite f
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -17,6 +18,9 @@ from inspo_bench.constraints import Circle, KeepOut, total_violation
 from inspo_bench.features import Feature, Observation, ObsHistory
 from inspo_bench.policies.base import Guide, PolicySpec
 from inspo_bench.spec import Scene, SuiteSpec
+from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
+from inspo_bench.steer.params import non_negative
 from inspo_bench.tasks.base import StepOutcome, TaskPackage
 
 GOAL = np.array([5.0, 0.0])
@@ -67,6 +71,9 @@ class TinyTask:
     def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
         return rng.uniform(-1.0, 1.0, size=(steps, 2))
 
+    def holding_chunk(self, steps: int) -> np.ndarray:
+        return np.zeros((steps, 2))  # no motion
+
 
 PACKAGE = TaskPackage(name="tiny", task="tiny_task:TinyTask", score_label="SR", length_unit="m",
                       scene_generator="tiny_task:generate_scene")
@@ -116,3 +123,21 @@ class TinyPolicy:
 
 def tiny_policy(suite: SuiteSpec, nfe: int = 2) -> TinyPolicy:
     return TinyPolicy(suite)
+
+
+@dataclass(frozen=True)
+class ScaledNoiseConfig(SteererConfig):
+    scale: float = param(1.0, "How much of the drawn noise to keep.", non_negative, column="scale")
+
+
+class ScaledNoise(ConfiguredSteerer):
+    """A steerer from outside the package (`--steerer tiny_task:ScaledNoise`): one sample of scaled noise."""
+
+    name = "scaled_noise"
+    label = "Scaled noise"
+    Config = ScaledNoiseConfig
+
+    @torch.no_grad()
+    def plan(self, ctx: PlanContext) -> Plan:
+        noise = self.config.scale * torch.randn((1, *ctx.policy.noise_shape), generator=ctx.generator)
+        return Plan(ctx.policy.sample(ctx.cond, noise)[0].numpy(), {"nfe": ctx.policy.nfe})

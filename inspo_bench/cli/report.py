@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
@@ -19,6 +19,9 @@ def table(
     suite: Annotated[str | None, typer.Option("--suite", help="Only this suite.")] = None,
     fmt: Annotated[str, typer.Option("--format", help="rich | markdown | latex | csv")] = "rich",
     out_path: Annotated[Path | None, typer.Option("--out", help="Also write the table to this file.")] = None,
+    columns: Annotated[str | None, typer.Option("--columns", help="Extra columns: planner (control steps with no "
+                                                "feasible particle, verified backups, unverified fallbacks, "
+                                                "non-finite particles).")] = None,
     db_url: DbOption = None,
 ) -> None:
     """Render the paper-style results table from the database."""
@@ -27,22 +30,39 @@ def table(
 
     if fmt not in tables.FORMATS:
         raise UserError(f"--format must be one of {', '.join(tables.FORMATS)}, got '{fmt}'")
+    extra = tuple(c.strip() for c in (columns or "").split(",") if c.strip())
+    if set(extra) - set(tables.COLUMN_SETS):
+        raise UserError(f"--columns must be among {', '.join(tables.COLUMN_SETS)}, got '{columns}'")
     frame = tables.summary_frame(db.open_db(db_url), suite)
     if frame.empty:
         raise UserError(f"no finished episodes of a constrained run{f' for suite {suite}' if suite else ''} in "
                         f"{db.safe_url(db.resolve_url(db_url))} (nominal runs only fill the parentheses)")
-    for name, group in frame.groupby("suite", sort=False):
-        header, body = tables.display_rows(group, tables.score_label(group["task"].iloc[0]))
-        if fmt == "rich":
-            print_table(f"{name} ({group['obs'].iloc[0]})", header, body)
-            rendered = tables.to_markdown(header, body)
-        else:
-            rendered = tables.to_csv(group) if fmt == "csv" else (
-                tables.to_markdown(header, body) if fmt == "markdown" else tables.to_latex(header, body))
-            sys.stdout.write(rendered + "\n")
-        if out_path is not None:
-            out_path.parent.mkdir(parents=True, exist_ok=True)
-            out_path.write_text(rendered + "\n")
+    if fmt == "csv":
+        parts = [tables.to_csv(frame)]
+        sys.stdout.write(parts[0])
+    else:
+        groups = list(frame.groupby(["suite", "scene_set"], sort=False))
+        parts = [_render(name, scene_set, group, fmt, extra, titled=len(groups) > 1)
+                 for (name, scene_set), group in groups]
+    if out_path is not None:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        out_path.write_text("\n\n".join(p.rstrip("\n") for p in parts) + "\n")
+
+
+def _render(name: str, scene_set: str, group: Any, fmt: str, extra: tuple[str, ...], titled: bool) -> str:
+    """One suite and scene set: printed (rich) or written out; returns its Markdown or LaTeX text."""
+    from inspo_bench.report import tables
+
+    title = f"{name} ({group['obs'].iloc[0]}" + ("" if scene_set == "frozen" else f", {scene_set}") + ")"
+    header, body = tables.display_rows(group, tables.score_label(group["task"].iloc[0]), extra)
+    if fmt == "rich":
+        print_table(title, header, body)
+        return tables.to_markdown(header, body)
+    rendered = tables.to_markdown(header, body) if fmt == "markdown" else tables.to_latex(header, body)
+    if titled:
+        rendered = (f"**{title}**\n\n" if fmt == "markdown" else f"% {title}\n") + rendered
+    sys.stdout.write(rendered + "\n")
+    return rendered
 
 
 def _ints(flag: str, raw: str) -> tuple[int, ...]:
@@ -130,6 +150,24 @@ def show(run_id: Annotated[int, typer.Argument(help="Run id (see `table`).")], d
                     f"{_num(e.plan_s_mean, 4)} ± {_num(e.plan_s_std, 4)}", _num(e.wall_s),
                     (e.error or "").splitlines()[0] if e.error else "")
     out.print(eps)
+    _planner_records(episodes)
+
+
+def _planner_records(episodes: list) -> None:
+    """What the planner did over the run, and why each violating episode violated."""
+    from inspo_bench.report.planning import plan_summary, violation_reason
+
+    done = [e for e in episodes if e.status == "done"]
+    totals = plan_summary(e.extra for e in done)
+    out.print(f"control steps {totals['control_steps']}: no feasible particle {totals['no_feasible']}, "
+              f"ran the previous plan {totals['backup_previous']}, the holding chunk {totals['backup_hold']}, "
+              f"an unverified fallback {totals['unverified']}; some particle non-finite {totals['nonfinite_steps']}",
+              highlight=False)
+    violating = [e for e in done if e.violated]
+    if violating:
+        print_table(f"{len(violating)} violating episodes", ["scene", "viol. steps", "first violating plan", "why"],
+                    [[str(e.scene_index), str(e.violation_steps), *map(str, violation_reason(e.extra))]
+                     for e in violating])
 
 
 def _num(value: float | None, digits: int = 1) -> str:

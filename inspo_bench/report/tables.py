@@ -17,9 +17,12 @@ from sqlalchemy.orm import Session
 from inspo_bench import registry
 from inspo_bench.db import Episode, Run
 from inspo_bench.errors import UserError
+from inspo_bench.report.planning import plan_summary
 from inspo_bench.steer.config import declared
 
 FORMATS = ("rich", "markdown", "latex", "csv")
+PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps")
+COLUMN_SETS = ("planner",)  # `table --columns planner`: what the planner did, from the per-step records
 
 
 def steerer_info(steerer: str) -> Any:
@@ -36,6 +39,12 @@ def param_columns(steerer: str) -> dict[str, str]:
     if found is None or not hasattr(found, "Config"):
         return {}
     return {f.name: f.metadata["column"] for f in declared(found.Config) if f.metadata.get("column")}
+
+
+def scene_set_label(scene_seed: Any) -> str:
+    """'frozen' for the suite's frozen scenes, else the generated set's seed (held-out sets)."""
+    return "frozen" if scene_seed is None or (isinstance(scene_seed, float) and math.isnan(scene_seed)) else \
+        f"scene seed {int(scene_seed)}"
 
 
 def score_label(task: str) -> str:
@@ -98,7 +107,7 @@ def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.Dat
         if runs.empty:
             return runs, pd.DataFrame()
         eps = pd.DataFrame([{**{c.name: getattr(e, c.name) for c in Episode.__table__.columns if c.name != "extra"},
-                             "plan_s": (e.extra or {}).get("plan_s", [])}
+                             "plan_s": (e.extra or {}).get("plan_s", []), **plan_summary([e.extra])}
                             for e in session.scalars(select(Episode).where(Episode.run_id.in_(runs["id"].tolist())))])
     return runs, eps
 
@@ -129,7 +138,8 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
         mean_t, std_t = _pooled_time(group)
         n_succ, n_viol = int(group["success"].sum()), int(group["violated"].sum())
         rows.append({
-            "run_id": int(run["id"]), "suite": run["suite"], "task": run["config"]["suite"]["task"], "obs": run["obs"],
+            "run_id": int(run["id"]), "suite": run["suite"], "scene_set": scene_set_label(run["scene_seed"]),
+            "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
             "_param_key": _param_key(run["steerer"], run["params"]),
             "_order": getattr(steerer_info(run["steerer"]), "order", 9),
@@ -141,11 +151,12 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
             "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
             "time_mean": mean_t, "time_std": std_t, "time_median": _median(group["plan_s"]),
             "viol": float(group["violation_steps"].mean()),
+            **{key: int(group[key].sum()) for key in PLANNER_KEYS},
         })
     if not rows:  # e.g. only nominal runs so far: nothing to show rows for
         return pd.DataFrame()
     frame = pd.DataFrame(rows)
-    return frame.sort_values(["suite", "_order", "policy", "nfe", "_param_key", "param"]).drop(
+    return frame.sort_values(["suite", "scene_set", "_order", "policy", "nfe", "_param_key", "param"]).drop(
         columns=["_order", "_param_key"])
 
 
@@ -156,9 +167,12 @@ def _param_key(steerer: str, params: dict[str, Any]) -> float:
     return float(values[0]) if values else 0.0
 
 
-def display_rows(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list[list[str]]]:
+def display_rows(frame: pd.DataFrame, score_label: str,
+                 columns: tuple[str, ...] = ()) -> tuple[list[str], list[list[str]]]:
     header = ["Method", "NFE", "Param.", score_label, "CR%", "Time [s]", "Viol.", "Median [s]", "n",
               "Success (95% CI)", "CR 95% CI"]
+    if "planner" in columns:
+        header += ["No feasible", "Backup prev.", "Backup hold", "Unverified", "Non-finite"]
     body = []
     for _, r in frame.iterrows():
         score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
@@ -169,6 +183,10 @@ def display_rows(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list
                      f"{r['n']}" + (f" (+{r['failed']} failed)" if r["failed"] else ""),
                      f"{r['success']}/{r['n']} [{100 * lo:.0f}, {100 * hi:.0f}]",
                      f"[{100 * clo:.0f}, {100 * chi:.0f}]"])
+        if "planner" in columns:  # counts of control steps, over all of the run's control steps
+            steps = max(int(r["control_steps"]), 1)
+            body[-1] += [f"{r[k]} ({100 * r[k] / steps:.1f}%)" for k in
+                         ("no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps")]
     return header, body
 
 

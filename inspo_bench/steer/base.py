@@ -28,6 +28,8 @@ class PlanContext:
     generator: torch.Generator  # the episode's noise stream (seeded from the scene)
     bounds: tuple[float, float] = (-np.inf, np.inf)  # box limits of every action coordinate
     violation_unit: float = 1.0  # the suite's unit of violation (cost weights are per unit)
+    hold: np.ndarray | None = None  # the task's holding chunk (T_a, A) from this state: brake and stay
+    waypoints: Callable[[torch.Tensor], torch.Tensor] | None = None  # chunks -> features if commands were exact
 
     @cached_property
     def cond(self) -> torch.Tensor:

@@ -65,6 +65,9 @@ class ConfiguredSteerer:
     version: ClassVar[int] = 1
     default_policy: ClassVar[str] = "drifting"
     Config: ClassVar[type[SteererConfig]]
+    # Parameters added after runs were first stored, each with the value that plans as the steerer did
+    # before it existed: a stored run that lacks one had that value (whatever today's default is).
+    introduced: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, **params: Any) -> None:
         self.config = self.Config.build(self.name, params)

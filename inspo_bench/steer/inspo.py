@@ -14,15 +14,22 @@ actions) or `chunk` (every predicted step), for tasks where a constraint is lost
 execution chunk (a moving obstacle closing in, a wrist tilt the policy has already committed to).
 
 When no particle is feasible after K_max iterations, `fallback` decides:
-- `least-violating` (default): the particle whose execution chunk violates least (ties: lowest J);
+- `verified` (default): a backup chunk checked through the same rollout model and constraints, first
+  the unexecuted remainder of the previous plan (padded by holding its last action), then the task's
+  holding chunk (`PlanContext.hold`: brake and stay); the first feasible one runs, else the
+  least-violating particle;
+- `least-violating`: the particle whose execution chunk violates least (ties: lowest J);
 - `lowest-cost`: the particle with the lowest J;
 - `closest`: the particle closest to its reference noise, as if all were feasible.
+Each plan's info says which ran (`backup`: 0 a feasible particle, 1 the previous plan, 2 the holding
+chunk, 3 the fallback particle with nothing feasible) and how many particles went non-finite.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import partial
+from typing import Any, ClassVar
 
 import torch
 
@@ -32,7 +39,8 @@ from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import choice, non_negative, positive_int
 
-FALLBACKS = ("least-violating", "lowest-cost", "closest")
+FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
+PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
 FEASIBLE_ON = ("execute", "chunk")
 positive = partial(non_negative, strictly=True)
 
@@ -45,11 +53,11 @@ class InspoConfig(SteererConfig):
     eta: float = param(1.0, "INSPO step size.", positive)
     lambda_reg: float = param(10.0, "Noise regularizer weight.", non_negative)
     lambda_c: float = param(0.05, "Hinge weight per violation unit.", positive)
-    fallback: str = param("least-violating", "INSPO when nothing is feasible: " + " | ".join(FALLBACKS) + ".",
+    fallback: str = param("verified", "INSPO when nothing is feasible: " + " | ".join(FALLBACKS) + ".",
                           partial(choice, options=FALLBACKS))
     feasible_on: str = param("execute", "INSPO feasibility on the executed actions or the whole chunk.",
                              partial(choice, options=FEASIBLE_ON))
-    max_step: float = param(0.0, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
+    max_step: float = param(0.5, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -62,9 +70,11 @@ class InspoSteerer(ConfiguredSteerer):
     label = "INSPO"
     order = 4
     Config = InspoConfig
+    introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0}
 
     def reset(self) -> None:
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
+        self.previous: torch.Tensor | None = None  # the last plan's chunk, for the verified backup
 
     def _initial(self, ctx: PlanContext) -> tuple[torch.Tensor, torch.Tensor]:
         """(particles, references): warm pairs first, then fresh Gaussian samples (x = x_ref)."""
@@ -98,10 +108,12 @@ class InspoSteerer(ConfiguredSteerer):
     def plan(self, ctx: PlanContext) -> Plan:
         c = self.config
         x, ref = self._initial(ctx)
+        nonfinite = 0
         for iteration in range(1, c.kmax + 1):
             with torch.set_grad_enabled(iteration < c.kmax):  # the last iteration never steps
                 x.requires_grad_(iteration < c.kmax)
                 actions, cost, total = self.evaluate(ctx, x)
+            nonfinite = max(nonfinite, int((~cost.finite).sum()))
             feasible = self._violation(cost) <= 0
             if (iteration >= c.kmin and bool(feasible.any())) or iteration == c.kmax:
                 break
@@ -110,9 +122,31 @@ class InspoSteerer(ConfiguredSteerer):
             chosen = self._select(x, ref, cost, total)
             keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: c.np // 2]
             self.warm = (x[keep].detach().clone(), ref[keep].clone())
-            info = {"iterations": iteration, "feasible": bool(feasible[chosen]),
-                    "n_feasible": int(feasible.sum()), "cost": float(total[chosen])}
-            return Plan(actions[chosen].detach().numpy(), info)
+            info = {"iterations": iteration, "feasible": bool(feasible[chosen]), "n_feasible": int(feasible.sum()),
+                    "cost": float(total[chosen]), "nonfinite": nonfinite, "backup": PARTICLE}
+            chunk = actions[chosen].detach()
+            if not bool(feasible.any()):
+                chunk, info["backup"] = self._backup(ctx, chunk)
+                info["feasible"] = info["backup"] in (PREVIOUS, HOLD)
+            self.previous = chunk
+            return Plan(chunk.numpy(), info)
+
+    def _backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
+        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else `fallback`."""
+        if self.config.fallback != "verified":
+            return fallback, UNVERIFIED
+        candidates: list[tuple[torch.Tensor, int]] = []
+        if self.previous is not None:
+            rest = self.previous[ctx.execute:] if ctx.execute < len(self.previous) else self.previous[-1:]
+            candidates.append((_fit(rest, len(fallback)), PREVIOUS))
+        if ctx.hold is not None:
+            candidates.append((_fit(torch.as_tensor(ctx.hold, dtype=fallback.dtype), len(fallback)), HOLD))
+        if candidates:
+            cost = chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]), self.config.lambda_c)
+            for (chunk, kind), ok in zip(candidates, (self._violation(cost) <= 0).tolist(), strict=True):
+                if ok:
+                    return chunk, kind
+        return fallback, UNVERIFIED
 
     def _violation(self, cost: ChunkCost) -> torch.Tensor:
         return cost.exec_violation if self.config.feasible_on == "execute" else cost.chunk_violation
@@ -126,9 +160,15 @@ class InspoSteerer(ConfiguredSteerer):
             return int(torch.where(violation <= 0, distance, torch.inf).argmin())
         if self.config.fallback == "closest":
             return int(distance.argmin())
+        # least-violating, and what `verified` executes when no backup is feasible either
         largest = torch.finfo(total.dtype).max  # a candidate whose J overflowed still beats every non-candidate
         ranked = torch.nan_to_num(total, nan=largest, posinf=largest)
         if self.config.fallback == "lowest-cost":
             return int(torch.where(cost.finite, ranked, torch.inf).argmin())
         least = violation <= violation.min() + 1e-9  # never a non-finite chunk: those violate by +inf
         return int(torch.where(least, ranked, torch.inf).argmin())
+
+
+def _fit(chunk: torch.Tensor, length: int) -> torch.Tensor:
+    """The first `length` actions of `chunk`, padded by holding its last action."""
+    return torch.cat([chunk[:length], chunk[-1:].expand(max(length - len(chunk), 0), -1)])

@@ -11,12 +11,19 @@ rollout model. Rows far from any region are switched off (u = +inf). The L1 slac
 makes the problem always feasible (an exact penalty: zero slack whenever the hard problem is
 feasible). The solver is set up once with a fixed sparsity pattern and updated per chunk; it is
 re-linearized `relin` times; a solve that does not reach `solved` keeps the previous chunk.
+
+`target` says what the constraints are linearized on: `rollout` (default) the task's rollout model, the
+path the robot will actually take; `waypoints` the commanded waypoints themselves, as the paper's
+projection does (its projected waypoints are collision-free but may be hard for the controller to
+track). The plan's `feasible` is judged on the rollout model either way.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from functools import partial
+from typing import Any, ClassVar
 
 import numpy as np
 import osqp
@@ -24,12 +31,14 @@ import scipy.sparse as sp
 import torch
 
 from inspo_bench.constraints import total_violation
+from inspo_bench.errors import UserError
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
-from inspo_bench.steer.params import non_negative, positive_int
+from inspo_bench.steer.params import choice, non_negative, positive_int
 
 FAR = 40.0  # rows whose violation is below -FAR (violation units clear of the region) are switched off
 SLACK_PENALTY = 1e3
+TARGETS = ("rollout", "waypoints")
 GOOD = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
 
 
@@ -37,6 +46,9 @@ GOOD = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
 class ProjectionConfig(SteererConfig):
     smooth: float = param(0.1, "Projection smoothness weight.", non_negative)
     relin: int = param(2, "Projection re-linearizations.", positive_int)
+    target: str = param("rollout", "Projection constrains the rollout model's path (rollout) or the commanded "
+                        "waypoints (waypoints, as the paper).", partial(choice, options=TARGETS),
+                        column="target")
 
 
 class ProjectionSteerer(ConfiguredSteerer):
@@ -46,6 +58,7 @@ class ProjectionSteerer(ConfiguredSteerer):
     label = "Action Projection"
     order = 3
     Config = ProjectionConfig
+    introduced: ClassVar[dict[str, Any]] = {"target": "rollout"}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -58,10 +71,13 @@ class ProjectionSteerer(ConfiguredSteerer):
             a0 = ctx.policy.sample(ctx.cond, noise)[0].double()
         if not ctx.constraints:
             return Plan(a0.numpy(), {"status": "unconstrained"})
+        model = ctx.predict if self.config.target == "rollout" else ctx.waypoints
+        if model is None:
+            raise UserError("--target waypoints: this task has no waypoint model (Task.waypoints)")
         a = a0.clone()
         statuses = []
         for _ in range(self.config.relin):
-            v, jac = self._linearize(ctx, a)
+            v, jac = self._linearize(ctx, model, a)
             solved, status = self._solve(a0, a, v, jac, ctx.bounds)
             statuses.append(status)
             if solved is None:
@@ -74,11 +90,12 @@ class ProjectionSteerer(ConfiguredSteerer):
                                         "shift": float((a - a0).norm())})
 
     @staticmethod
-    def _linearize(ctx: PlanContext, a: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
-        """Violations (m,) of every constraint at every predicted substep, and their Jacobian (m, n), in the
-        suite's violation units (so the slack penalty weighs 1 px on Push-T as it weighs 2 mm on Can)."""
+    def _linearize(ctx: PlanContext, model: Callable[[torch.Tensor], torch.Tensor],
+                   a: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        """Violations (m,) of every constraint at every point `model` predicts, and their Jacobian (m, n), in
+        the suite's violation units (so the slack penalty weighs 1 px on Push-T as it weighs 2 mm on Can)."""
         def violations(chunk: torch.Tensor) -> torch.Tensor:
-            points = ctx.predict(chunk[None])[0]
+            points = model(chunk[None])[0]
             stacked = torch.stack([c.violation(points, ctx.margin) for c in ctx.constraints]).flatten()
             return stacked / ctx.violation_unit
 

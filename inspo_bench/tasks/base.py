@@ -57,6 +57,12 @@ class Task(Protocol):
         """A plausible chunk (steps, action_dim) from the current state, for checking the rollout model."""
         ...
 
+    # Optional (a steerer that needs one does without when a task lacks it):
+    # holding_chunk(steps) -> (steps, action_dim): actions that brake and stay where the robot is, INSPO's
+    #     last verified backup;
+    # waypoints() -> f(chunks (B, T, A)) -> features (B, T, S, F) as `predictor()` returns them, but as if
+    #     every command were reached exactly (the paper's action projection constrains these).
+
 
 @dataclass(frozen=True)
 class TaskPackage:

@@ -111,7 +111,11 @@ class CanTask:
         coeffs = rollout.load()
         self.pos_model = rollout.EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, horizon)
         self.rot_model = rollout.EefRollout(coeffs.rot_alpha, coeffs.rot_beta, ROT_SCALE, horizon)
+        # The commanded poses themselves (each step's goal is the pose plus the scaled delta): a plain sum.
+        self.exact_pos = rollout.EefRollout(1.0, 0.0, POS_SCALE, horizon)
+        self.exact_rot = rollout.EefRollout(1.0, 0.0, ROT_SCALE, horizon)
         self.constraints_on = True
+        self.gripper = -1.0  # the last gripper command (open)
         self.t = 0
         self.last_pos = np.zeros(3)
         self.last_rot = np.zeros(3)
@@ -122,6 +126,7 @@ class CanTask:
         self.sim.reset((x, y), yaw, self.path.at(0))
         self.constraints_on = constraints_on
         self.last_pos, self.last_rot = np.zeros(3), np.zeros(3)
+        self.gripper = -1.0
 
     def observation(self) -> Observation:
         return {"state": self.sim.observation()}
@@ -151,7 +156,21 @@ class CanTask:
         return limits
 
     def predictor(self) -> Callable[[torch.Tensor], torch.Tensor]:
-        """Chunks (B, T, 7) -> features (B, T, 1, 7): eef xyz, can xyz, can tilt."""
+        """Chunks (B, T, 7) -> features (B, T, 1, 7): eef xyz, can xyz, can tilt, by the fitted OSC model."""
+        return self._features(self.pos_model, self.rot_model)
+
+    def waypoints(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """The same features if every commanded delta were reached exactly (the paper's projection target)."""
+        return self._features(self.exact_pos, self.exact_rot)
+
+    def holding_chunk(self, steps: int) -> np.ndarray:
+        """Zero position and rotation deltas, the gripper as last commanded: stay (and keep the can held)."""
+        chunk = np.zeros((steps, self.action_dim))
+        chunk[:, 6] = self.gripper
+        return chunk
+
+    def _features(self, pos_model: rollout.EefRollout,
+                  rot_model: rollout.EefRollout) -> Callable[[torch.Tensor], torch.Tensor]:
         eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
         can0 = torch.as_tensor(self.sim.can_pos, dtype=torch.float32)
         axis0 = torch.as_tensor(self.sim.can_axis, dtype=torch.float32)
@@ -161,9 +180,9 @@ class CanTask:
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
             eef, can, axis = (v.to(actions.dtype) for v in (eef0, can0, axis0))
-            eef_path = eef + self.pos_model(d_pos, actions[..., 0:3])
+            eef_path = eef + pos_model(d_pos, actions[..., 0:3])
             can_path = can + (eef_path - eef) if carried else can.expand_as(eef_path)
-            turn = self.rot_model(d_rot, actions[..., 3:6])  # accumulated rotation vector per step
+            turn = rot_model(d_rot, actions[..., 3:6])  # accumulated rotation vector per step
             tilted = axis + torch.linalg.cross(turn, axis.expand_as(turn))  # small-angle rotation of the axis
             cos = tilted[..., 2] / torch.linalg.vector_norm(tilted, dim=-1).clamp(min=1e-6)
             tilt = torch.arccos(cos.clamp(-1 + 1e-6, 1 - 1e-6))
@@ -177,6 +196,7 @@ class CanTask:
         self.t += 1
         self.sim.move_obstacle(self.path.at(self.t))
         self.sim.step(action)
+        self.gripper = float(np.clip(action[6], -1.0, 1.0))
         self._remember_motion(before_pos, before_rot)
         centre = self.path.at(self.t)
         hit = min(np.linalg.norm(self.sim.eef_pos - centre), np.linalg.norm(self.sim.can_pos - centre)) \

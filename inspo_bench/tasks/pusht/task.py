@@ -14,7 +14,7 @@ from inspo_bench.spec import Scene
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.pusht import geometry
 from inspo_bench.tasks.pusht.rollout import AgentRollout
-from inspo_bench.tasks.pusht.sim import PushTSim
+from inspo_bench.tasks.pusht.sim import KP, KV, PushTSim
 
 # Diffusion Policy's conventions: the state is agent xy and the T's 8 keypoints; images are 96x96 RGB from
 # gym-pusht's own renderer (no obstacle is ever drawn) beside the agent position.
@@ -58,6 +58,16 @@ class PushTTask:
         if self.obs_kind == "state":
             return {"state": self.sim.features().astype(np.float32)}
         return {"image": self.sim.pixels(), "agent_pos": self.sim.agent_pos.astype(np.float32)}
+
+    def holding_chunk(self, steps: int) -> np.ndarray:
+        """A constant target where the PD law (critically damped: kv = 2 sqrt(kp)) stops the disc without
+        overshoot: the position plus velocity * kv / kp."""
+        target = np.clip(self.sim.agent_pos + self.sim.agent_vel * KV / KP, self.action_low, self.action_high)
+        return np.repeat(target[None], steps, axis=0)
+
+    def waypoints(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """The targets themselves, as the agent positions they ask for: (B, T, 1, 2)."""
+        return lambda actions: actions[..., None, :]
 
     def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
         """Targets wandering from the agent's position, as a policy's chunk would (up to ~20 px a step)."""

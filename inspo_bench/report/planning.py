@@ -1,0 +1,54 @@
+"""What the planner did, from the per-control-step records a run stores (`episodes.extra.plan_info`).
+
+Per run: control steps with no feasible particle, steps that ran a verified backup (by kind) or an
+unverified fallback, steps where some particle went non-finite; per violating episode, the control
+step whose actions first broke a constraint and what the planner knew then.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+BACKUP_KINDS = {0: "feasible particle", 1: "previous plan (verified)", 2: "holding chunk (verified)",
+                3: "fallback particle (nothing verified)"}
+
+
+def _column(extra: dict[str, Any] | None, key: str) -> list[Any]:
+    return list(((extra or {}).get("plan_info") or {}).get(key) or [])
+
+
+def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
+    """Counts over all control steps of the given episodes (keys absent from a steerer's records count 0)."""
+    totals = {"control_steps": 0, "no_feasible": 0, "backup_previous": 0, "backup_hold": 0, "unverified": 0,
+              "nonfinite_steps": 0}
+    for extra in extras:
+        steps = len((extra or {}).get("plan_s") or [])
+        totals["control_steps"] += steps
+        totals["no_feasible"] += sum(n == 0 for n in _column(extra, "n_feasible"))
+        backups = _column(extra, "backup")
+        totals["backup_previous"] += backups.count(1)
+        totals["backup_hold"] += backups.count(2)
+        totals["unverified"] += backups.count(3)
+        totals["nonfinite_steps"] += sum(bool(n) for n in _column(extra, "nonfinite"))
+    return totals
+
+
+def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str]:
+    """(first violating control step, counted from 1; why its plan ran) for a violating episode."""
+    steps = (extra or {}).get("violating_control_steps") or []
+    if not steps:
+        return None, "not recorded (run made before violating steps were stored)"
+    k = steps[0]
+    record = {key: values[k - 1] for key, values in ((extra or {}).get("plan_info") or {}).items()
+              if len(values) >= k}
+    if "backup" in record:
+        what = BACKUP_KINDS.get(record["backup"], f"backup {record['backup']}")
+        detail = f"{what}; {record.get('n_feasible')} feasible particles after {record.get('iterations')} iterations"
+        if record.get("nonfinite"):
+            detail += f"; {record['nonfinite']} particles non-finite"
+        return k, detail + ("" if record["backup"] == 3 else " (the rollout model said feasible: model error)")
+    if "feasible" in record:
+        return k, "plan feasible on the rollout model (model error)" if record["feasible"] else \
+            "plan infeasible on the rollout model"
+    return k, "unsteered"
