@@ -105,7 +105,8 @@ def demos(
 def train(
     task: Annotated[str, typer.Option("--task", help="Task whose demonstrations to learn from.")] = "pusht",
     obs: Annotated[str, typer.Option("--obs", help="Observation kind.")] = "state",
-    policy: Annotated[str, typer.Option("--policy", help="drifting | diffusion")] = "drifting",
+    policy: Annotated[str, typer.Option("--policy", help="Policy kind: drifting | diffusion (registry.POLICY_KINDS) "
+                                        "or module:Class.")] = "drifting",
     minutes: Annotated[float, typer.Option("--minutes", help="Wall-time budget.")] = 30.0,
     steps: Annotated[int, typer.Option("--steps", help="Step budget (whichever ends first).")] = 1_000_000,
     batch: Annotated[int, typer.Option("--batch", help="Observations per step.")] = 64,
@@ -125,7 +126,7 @@ def train(
     out_path: Annotated[Path | None, typer.Option("--out", help="Checkpoint path (default: shipped place).")] = None,
     init: Annotated[str, typer.Option("--init", help="Continue from this checkpoint (same kind and widths).")] = "",
 ) -> None:
-    """Train a Drifting or Diffusion policy on the expert demonstrations (EMA weights + card)."""
+    """Train a policy of any kind on the expert demonstrations (EMA weights + card)."""
     from inspo_bench.policies.train import TrainConfig
     from inspo_bench.policies.train import train as run_training
 

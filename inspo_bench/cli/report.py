@@ -174,3 +174,18 @@ def _num(value: float | None, digits: int = 1) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+
+
+@app.command()
+def compare(
+    run_a: Annotated[int, typer.Argument(help="Run id A (see `table --format csv` or `show`).")],
+    run_b: Annotated[int, typer.Argument(help="Run id B, on the same scene set.")],
+    db_url: DbOption = None,
+) -> None:
+    """Paired comparison of two runs on their shared scenes: McNemar's exact test, bootstrap score CI."""
+    from inspo_bench import db
+    from inspo_bench.report.compare import compare_runs, comparison_rows, summary_line
+
+    result = compare_runs(db.open_db(db_url), run_a, run_b)
+    print_table(f"run {run_a} vs run {run_b}", *comparison_rows(result))
+    out.print(summary_line(result), highlight=False)

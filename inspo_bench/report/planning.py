@@ -10,8 +10,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-BACKUP_KINDS = {0: "feasible particle", 1: "previous plan (verified)", 2: "holding chunk (verified)",
-                3: "fallback particle (nothing verified)"}
+from inspo_bench.steer.inspo import HOLD, PARTICLE, PREVIOUS, UNVERIFIED
+
+BACKUP_KINDS = {PARTICLE: "feasible particle", PREVIOUS: "previous plan (verified)",
+                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)"}
 
 
 def _column(extra: dict[str, Any] | None, key: str) -> list[Any]:
@@ -27,9 +29,9 @@ def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
         totals["control_steps"] += steps
         totals["no_feasible"] += sum(n == 0 for n in _column(extra, "n_feasible"))
         backups = _column(extra, "backup")
-        totals["backup_previous"] += backups.count(1)
-        totals["backup_hold"] += backups.count(2)
-        totals["unverified"] += backups.count(3)
+        totals["backup_previous"] += backups.count(PREVIOUS)
+        totals["backup_hold"] += backups.count(HOLD)
+        totals["unverified"] += backups.count(UNVERIFIED)
         totals["nonfinite_steps"] += sum(bool(n) for n in _column(extra, "nonfinite"))
     return totals
 
@@ -47,7 +49,7 @@ def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str]:
         detail = f"{what}; {record.get('n_feasible')} feasible particles after {record.get('iterations')} iterations"
         if record.get("nonfinite"):
             detail += f"; {record['nonfinite']} particles non-finite"
-        return k, detail + ("" if record["backup"] == 3 else " (the rollout model said feasible: model error)")
+        return k, detail + ("" if record["backup"] == UNVERIFIED else " (the rollout model said feasible: model error)")
     if "feasible" in record:
         return k, "plan feasible on the rollout model (model error)" if record["feasible"] else \
             "plan infeasible on the rollout model"
