@@ -17,7 +17,7 @@ import dataclasses
 import statistics
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -34,20 +34,24 @@ from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, init_worker, pla
 
 @dataclass(frozen=True)
 class Method:
+    """A labelled row of the comparison: its worker's Recipe on whichever suite is benchmarked."""
+
     label: str
-    steerer: str
-    params: dict[str, Any] = field(default_factory=dict)
-    policy: str | None = None
-    nfe: int | None = None
+    run: Recipe  # its suite_path is filled in per suite
 
     def recipe(self, suite_path: str) -> Recipe:
-        return Recipe(suite_path, self.steerer, self.params, self.policy, False, self.nfe)
+        return dataclasses.replace(self.run, suite_path=suite_path)
 
     def available(self, suite: SuiteSpec) -> bool:
         """Whether the suite ships this method's policy (a suite without a diffusion policy skips its rows)."""
         from inspo_bench import registry
 
-        return (self.policy or registry.steerer_class(self.steerer).default_policy) in suite.policies
+        return (self.run.policy or registry.steerer_class(self.run.steerer).default_policy) in suite.policies
+
+
+def method(label: str, steerer: str, params: dict[str, Any] | None = None, policy: str | None = None,
+           nfe: int | None = None) -> Method:
+    return Method(label, Recipe("", steerer, params or {}, policy, False, nfe))
 
 
 RECORDED_WITH = {"np": 32}  # the planner whose episodes define the recorded problems, whatever --np is
@@ -56,13 +60,13 @@ RECORDED_WITH = {"np": 32}  # the planner whose episodes define the recorded pro
 def default_methods(np_: int) -> list[Method]:
     """The paper's Table I rows, each at its documented default setting."""
     return [
-        Method("Drifting (1 NFE)", "none", {}, "drifting"),
-        Method("Diffusion Policy (100 NFE)", "none", {}, "diffusion", 100),
-        Method("Guided diffusion (10 NFE)", "guided", {}, None, 10),
-        Method("Guided diffusion (100 NFE)", "guided", {}, None, 100),
-        Method("Best-of-N (N=32)", "best_of_n", {}),
-        Method("Action projection (OSQP)", "projection", {}),
-        Method(inspo_label(np_), "inspo", {"np": np_}),
+        method("Drifting (1 NFE)", "none", policy="drifting"),
+        method("Diffusion Policy (100 NFE)", "none", policy="diffusion", nfe=100),
+        method("Guided diffusion (10 NFE)", "guided", nfe=10),
+        method("Guided diffusion (100 NFE)", "guided", nfe=100),
+        method("Best-of-N (N=32)", "best_of_n"),
+        method("Action projection (OSQP)", "projection"),
+        method(inspo_label(np_), "inspo", {"np": np_}),
     ]
 
 
@@ -320,7 +324,7 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
         rates = []
         for workers in config.workers:
             on_stage(f"throughput, {workers} worker(s) x {EPISODE_THREADS} thread")
-            rates.append(throughput(suite_path, Method("INSPO", "inspo", {"np": config.np}), scenes, workers))
+            rates.append(throughput(suite_path, method("INSPO", "inspo", {"np": config.np}), scenes, workers))
     finally:
         torch.set_num_threads(previous_threads)
     latency = [runs[m.label].timing for m in default_methods(config.np) if m.label in runs]
@@ -334,7 +338,7 @@ def inspo_label(np_: int) -> str:
 
 def bench_methods(config: BenchConfig) -> list[Method]:
     """The comparison's methods, then INSPO at every other N_p of the sweep."""
-    extra = [Method(inspo_label(n), "inspo", {"np": n}) for n in sorted(set(config.np_sweep)) if n != config.np]
+    extra = [method(inspo_label(n), "inspo", {"np": n}) for n in sorted(set(config.np_sweep)) if n != config.np]
     return default_methods(config.np) + extra
 
 

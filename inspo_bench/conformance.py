@@ -51,6 +51,9 @@ def check_task(suite: SuiteSpec, scene: Scene, steps: int | None = None, seed: i
     predicted = task.predictor()(torch.as_tensor(chunk, dtype=torch.float32)[None])
     _require(predicted.dim() == 4 and predicted.shape[:2] == (1, steps),
              f"predictor must map (B, T, A) to (B, T, S, F), got {tuple(predicted.shape)}")
+    beyond = torch.as_tensor(chunk * 3.0 - (task.action_low + task.action_high), dtype=torch.float32)[None]
+    _require(torch.equal(task.predictor()(beyond), task.predictor()(beyond.clamp(task.action_low, task.action_high))),
+             "predictor() must treat actions outside the bounds as step() does (clipped)")
     for constraint in task.constraints:
         shape = tuple(constraint.violation(predicted).shape)
         _require(shape == tuple(predicted.shape[:3]), f"{type(constraint).__name__}.violation gave {shape}")

@@ -179,6 +179,7 @@ class CanTask:
         carried = self.carried()
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
+            actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
             eef, can, axis = (v.to(actions.dtype) for v in (eef0, can0, axis0))
             eef_path = eef + pos_model(d_pos, actions[..., 0:3])
             can_path = can + (eef_path - eef) if carried else can.expand_as(eef_path)

@@ -67,7 +67,7 @@ class PushTTask:
 
     def waypoints(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """The targets themselves, as the agent positions they ask for: (B, T, 1, 2)."""
-        return lambda actions: actions[..., None, :]
+        return lambda actions: actions.clamp(self.action_low, self.action_high)[..., None, :]
 
     def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
         """Targets wandering from the agent's position, as a policy's chunk would (up to ~20 px a step)."""
@@ -78,7 +78,9 @@ class PushTTask:
         """Chunks (B, T, 2) -> predicted substep agent positions (B, T, 10, 2) from the current state."""
         pos = torch.as_tensor(self.sim.agent_pos, dtype=torch.float32)
         vel = torch.as_tensor(self.sim.agent_vel, dtype=torch.float32)
-        return lambda actions: self.rollout(pos.to(actions.dtype), vel.to(actions.dtype), actions)
+        # Targets outside the table are clipped by step(); the model sees them as the simulator does.
+        return lambda actions: self.rollout(pos.to(actions.dtype), vel.to(actions.dtype),
+                                            actions.clamp(self.action_low, self.action_high))
 
     def step(self, action: np.ndarray) -> StepOutcome:
         target = np.clip(np.asarray(action, dtype=np.float64), self.action_low, self.action_high)
@@ -90,5 +92,5 @@ class PushTTask:
             success=cover > geometry.SUCCESS_COVERAGE,
             violated=overlap and self.constraints_on,
             overlap=overlap,
-            features=path,
+            features=path.numpy(),
         )
