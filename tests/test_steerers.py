@@ -169,3 +169,15 @@ def test_waypoint_projection_moves_the_commanded_waypoints_out_of_the_region() -
     assert float(waypoint_violation.max()) <= 1e-3  # every commanded target keeps the disc out of the region
     with pytest.raises(UserError):
         ProjectionSteerer(target="somewhere")
+
+
+def test_max_norm_keeps_every_particle_within_the_ball() -> None:
+    x = torch.randn(3, 16, 2, requires_grad=True)
+
+    def outwards() -> torch.Tensor:  # a gradient that throws every particle far out
+        return -1e6 * x.pow(2).flatten(1).sum(-1)
+
+    moved = InspoSteerer(np=3, max_step=0, max_norm=3.0).descend(x, outwards())
+    assert torch.all(moved.flatten(1).norm(dim=-1) <= 3.0 * 32 ** 0.5 * (1 + 1e-5))
+    free = InspoSteerer(np=3, max_step=0).descend(x, outwards())  # without the bound the particles fly off
+    assert torch.all(free.flatten(1).norm(dim=-1) > 1e3)

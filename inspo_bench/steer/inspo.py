@@ -58,6 +58,8 @@ class InspoConfig(SteererConfig):
     feasible_on: str = param("execute", "INSPO feasibility on the executed actions or the whole chunk.",
                              partial(choice, options=FEASIBLE_ON))
     max_step: float = param(0.5, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
+    max_norm: float = param(0.0, "INSPO keeps every particle within this many noise radii (0: no bound).",
+                            non_negative)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -70,7 +72,7 @@ class InspoSteerer(ConfiguredSteerer):
     label = "INSPO"
     order = 4
     Config = InspoConfig
-    introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0}
+    introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0, "max_norm": 0.0}
 
     def reset(self) -> None:
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
@@ -94,16 +96,19 @@ class InspoSteerer(ConfiguredSteerer):
     def descend(self, x: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
         """One gradient step on J for all particles at once (a NaN/Inf gradient entry moves nothing).
 
-        With `max_step` > 0 a particle's step is at most max_step * sqrt(dim x) long: large hinge weights
-        can otherwise throw a particle far off the Gaussian shell, where the regularizer's own gradient
-        (cubic in ||x||) overshoots and the noise diverges to Inf within a few iterations."""
+        Large hinge weights can throw a particle far off the Gaussian shell, where the regularizer's own
+        gradient (cubic in ||x||) overshoots and the noise diverges to Inf within a few iterations. Two
+        bounds prevent it: `max_step` > 0 caps a particle's step at max_step * sqrt(dim x); `max_norm` > 0
+        pulls a particle that left the ball of max_norm * sqrt(dim x) back onto it."""
         (grad,) = torch.autograd.grad(total.where(torch.isfinite(total), 0.0).sum(), x)
         step = self.config.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
+        radius = x[0].numel() ** 0.5  # the Gaussian shell's radius, sqrt(dim x)
         if self.config.max_step > 0:
-            limit = self.config.max_step * x[0].numel() ** 0.5
-            length = step.flatten(1).norm(dim=-1).clamp(min=1e-12)
-            step = step * (limit / length).clamp(max=1.0).view(-1, *[1] * (x.dim() - 1))
-        return (x - step).detach()
+            step = step * _shrink(step, self.config.max_step * radius)
+        x = x - step
+        if self.config.max_norm > 0:  # back onto the ball: the regularizer's cubic gradient cannot blow up
+            x = x * _shrink(x, self.config.max_norm * radius)
+        return x.detach()
 
     def plan(self, ctx: PlanContext) -> Plan:
         c = self.config
@@ -172,3 +177,9 @@ class InspoSteerer(ConfiguredSteerer):
 def _fit(chunk: torch.Tensor, length: int) -> torch.Tensor:
     """The first `length` actions of `chunk`, padded by holding its last action."""
     return torch.cat([chunk[:length], chunk[-1:].expand(max(length - len(chunk), 0), -1)])
+
+
+def _shrink(v: torch.Tensor, limit: float) -> torch.Tensor:
+    """Per particle, the factor (<= 1) that brings ||v|| down to `limit`, shaped to broadcast over v."""
+    length = v.flatten(1).norm(dim=-1).clamp(min=1e-12)
+    return (limit / length).clamp(max=1.0).view(-1, *[1] * (v.dim() - 1))
