@@ -11,9 +11,9 @@ import pytest
 
 DATA = Path(__file__).parent / "data"
 # The commands that made legacy_v1.db, in its flag spelling (--param was the only way to set feasible_on).
-# INSPO's defaults have changed since (fallback verified, max_step 0.5), so its commands spell out the
-# values those runs had; without them the same command now means a new run.
-OLD_INSPO = ("--fallback", "least-violating", "--max-step", "0")
+# INSPO's default fallback has changed since (verified), so its commands spell out the value those runs
+# had; without it the same command now means a new run.
+OLD_INSPO = ("--fallback", "least-violating")
 COMMANDS = [
     ("--steerer", "none", "--nominal"),
     ("--steerer", "none"),

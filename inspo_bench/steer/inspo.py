@@ -57,7 +57,7 @@ class InspoConfig(SteererConfig):
                           partial(choice, options=FALLBACKS))
     feasible_on: str = param("execute", "INSPO feasibility on the executed actions or the whole chunk.",
                              partial(choice, options=FEASIBLE_ON))
-    max_step: float = param(0.5, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
+    max_step: float = param(0.0, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
     max_norm: float = param(0.0, "INSPO keeps every particle within this many noise radii (0: no bound).",
                             non_negative)
 
