@@ -59,8 +59,8 @@ def _render(name: str, scene_set: str, group: Any, fmt: str, extra: tuple[str, .
         print_table(title, header, body)
         return tables.to_markdown(header, body)
     rendered = tables.to_markdown(header, body) if fmt == "markdown" else tables.to_latex(header, body)
-    if titled:
-        rendered = (f"**{title}**\n\n" if fmt == "markdown" else f"% {title}\n") + rendered
+    if titled:  # several tables in one output: each under its title, a blank line after it
+        rendered = (f"**{title}**\n\n" if fmt == "markdown" else f"% {title}\n") + rendered + "\n"
     sys.stdout.write(rendered + "\n")
     return rendered
 
