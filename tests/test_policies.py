@@ -138,3 +138,18 @@ def test_train_init_continues_a_checkpoint_and_refuses_another_architecture(cli,
     assert chain["sha256"] == load_checkpoint(second)[1] and chain["init"]["sha256"] == load_checkpoint(first)[1]
     code, _, error = cli(*common, "--steps", "1", "--dims", "16,64", "--init", str(first), "--out", str(second))
     assert code == 2 and "cannot continue" in error
+
+
+@pytest.mark.parametrize("kind", ["drifting", "diffusion"])
+def test_training_any_kind_writes_a_checkpoint_with_its_spec(cli, tmp_path: Path, kind: str) -> None:
+    """The training loop has no branch on the kind: each trains a few steps through its own loss and options."""
+    out = tmp_path / f"{kind}.pt"
+    code, _, err = cli("train", "--task", "pusht", "--policy", kind, "--steps", "2", "--batch", "4", "--dims", "16,32",
+                       "--eval-every", "0", "--final-episodes", "1", "--out", str(out))
+    assert code == 0, err
+    data, _ = load_checkpoint(out)
+    assert data["kind"] == kind and PolicySpec.from_dict(data["spec"]) == PolicySpec(
+        (Feature("state", "state", (18,)),), 2, 16, 2)
+    card = json.loads(out.with_suffix(".card.json").read_text())
+    assert card["steps"] == 2 and card["spec"] == data["spec"]
+    assert (card["config"]["options"] == {"group": 8, "grouping": "timestep"}) == (kind == "drifting")

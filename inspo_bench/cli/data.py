@@ -21,13 +21,14 @@ def suites() -> None:
     from inspo_bench.spec import list_suites, load_suite
 
     table = Table(title="Suites")
-    for col in ("name", "task", "obs", "scenes", "observe/predict/execute", "max steps", "description"):
+    for col in ("name", "task", "obs", "scenes", "observe/predict/execute", "max steps", "violation unit",
+                "description"):
         table.add_column(col)
     for path in list_suites():
         s = load_suite(str(path))
         hz = s.horizons
         table.add_row(s.name, s.task, s.obs, str(s.n_scenes), f"{hz.observe}/{hz.predict}/{hz.execute}",
-                      str(s.max_steps), s.description)
+                      str(s.max_steps), f"{s.violation_unit:g} {s.package().length_unit}", s.description)
     out.print(table)
 
 

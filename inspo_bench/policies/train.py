@@ -147,7 +147,10 @@ def train(cfg: TrainConfig, out: Path | None = None,
         init, policy.obs_norm, policy.act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, policy.net)
     net = policy.net
     actions = policy.act_norm.normalize(windows.actions)
-    conds = {"state": windows.obs}
+    if len(spec.features) != 1 or spec.features[0].kind != "state":
+        raise UserError(f"training reads one state vector per step from the demonstrations; task '{cfg.task}' "
+                        f"observes {[f.name for f in spec.features]}")
+    conds = {spec.features[0].name: windows.obs}
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
     optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)

@@ -8,7 +8,7 @@ declarations, so a new parameter is one line in its steerer's config.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import MISSING, Field, asdict, dataclass, field, fields
+from dataclasses import Field, asdict, dataclass, field, fields
 from typing import Any, ClassVar
 
 from inspo_bench.errors import UserError
@@ -48,10 +48,6 @@ class SteererConfig:
 
 def declared(config_cls: type[SteererConfig]) -> list[Field[Any]]:
     return list(fields(config_cls))
-
-
-def default_of(f: Field[Any]) -> Any:
-    return None if f.default is MISSING else f.default
 
 
 class ConfiguredSteerer:
