@@ -16,6 +16,7 @@ import torch
 from inspo_bench.features import check_observation, stack_history
 from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
+from inspo_bench.steer.inspo import InspoConfig
 
 
 class ConformanceError(AssertionError):
@@ -88,6 +89,9 @@ def _check_optional_parts(task: Any, steps: int, predicted: torch.Size) -> None:
                  f"waypoints gave {shape}, not (1, T, S, {predicted[-1]})")
 
 
+FAR_NOISE_RADII: float = InspoConfig.max_radius  # how far out INSPO lets a particle go by default
+
+
 def check_policy(policy: GenerativePolicy, suite: SuiteSpec, scene: Scene, batch: int = 3) -> None:
     """Spec against the suite, shapes and finiteness, determinism in the noise, and (for a policy that can
     save itself) a checkpoint round trip that reproduces its samples."""
@@ -106,6 +110,9 @@ def check_policy(policy: GenerativePolicy, suite: SuiteSpec, scene: Scene, batch
     expected = (batch, hz.predict - hz.observe + 1, task.action_dim)
     _require(tuple(actions.shape) == expected, f"sample gave {tuple(actions.shape)}, expected {expected}")
     _require(bool(torch.isfinite(actions).all()), "sample gave non-finite actions")
+    with torch.no_grad():  # still finite as far out as INSPO lets a particle go
+        far = policy.sample(cond, noise * FAR_NOISE_RADII)
+    _require(bool(torch.isfinite(far).all()), f"sample gave non-finite actions at {FAR_NOISE_RADII:g} noise radii")
     _require(torch.equal(actions, repeat), "the same observation and noise gave different chunks")
     _require(not torch.equal(actions[0], actions[1]), "different noise gave the same chunk")
     if hasattr(policy, "save"):

@@ -123,7 +123,7 @@ def test_fallback_never_picks_a_non_finite_chunk_even_when_every_cost_overflowed
 def test_max_step_bounds_each_particles_step() -> None:
     x = torch.randn(3, 16, 2, requires_grad=True)
     total = 1e6 * x.pow(2).flatten(1).sum(-1)
-    moved = InspoSteerer(np=3, max_step=0.5).descend(x, total) - x.detach()
+    moved = InspoSteerer(np=3, max_step=0.5).descend(x, total)[0] - x.detach()
     assert torch.all(moved.flatten(1).norm(dim=-1) <= 0.5 * 32 ** 0.5 + 1e-4)
     assert InspoSteerer(np=3, max_step=0.5).params()["max_step"] == 0.5
 
@@ -177,7 +177,46 @@ def test_max_norm_keeps_every_particle_within_the_ball() -> None:
     def outwards() -> torch.Tensor:  # a gradient that throws every particle far out
         return -1e6 * x.pow(2).flatten(1).sum(-1)
 
-    moved = InspoSteerer(np=3, max_step=0, max_norm=3.0).descend(x, outwards())
+    moved, _ = InspoSteerer(np=3, max_step=0, max_norm=3.0).descend(x, outwards())
     assert torch.all(moved.flatten(1).norm(dim=-1) <= 3.0 * 32 ** 0.5 * (1 + 1e-5))
-    free = InspoSteerer(np=3, max_step=0).descend(x, outwards())  # without the bound the particles fly off
+    free, _ = InspoSteerer(np=3, max_step=0, max_radius=0).descend(x, outwards())  # unbounded: they fly off
     assert torch.all(free.flatten(1).norm(dim=-1) > 1e3)
+
+
+def test_a_step_past_max_radius_is_held_back_and_nothing_else_changes() -> None:
+    x = torch.randn(3, 16, 2, requires_grad=True)
+
+    def outwards() -> torch.Tensor:  # particle 1 is thrown 1e6 noise radii out, the others barely move
+        return torch.stack([x[0].sum() * 0.0, -1e6 * 32 ** 0.5 * x[1].flatten()[0], x[2].sum() * 0.0])
+
+    moved, held = InspoSteerer(np=3).descend(x, outwards())
+    assert held == 1 and torch.equal(moved[1], x[1].detach()) and torch.equal(moved[[0, 2]], x[[0, 2]].detach())
+    free, held = InspoSteerer(np=3, max_radius=0.0).descend(x, outwards())
+    assert held == 0 and float(free[1].norm()) > 1e5 * 32 ** 0.5
+
+
+def test_max_radius_keeps_every_particle_finite_where_plain_descent_runs_to_inf() -> None:
+    """A step size 1000x too large throws particles out along the regularizer's cubic gradient."""
+
+    def farthest(steerer: InspoSteerer) -> tuple[float, dict]:
+        ctx, _ = _context()
+        plan = steerer.plan(ctx)
+        assert steerer.warm is not None
+        return float(steerer.warm[0].flatten(1).norm(dim=-1).max()) / 32 ** 0.5, plan.info
+
+    runaway, info = farthest(InspoSteerer(np=8, kmin=20, kmax=20, eta=1e3, max_radius=0.0))
+    assert not runaway < 1e6 and info["held_back"] == 0  # a million noise radii out, or Inf
+    kept, info = farthest(InspoSteerer(np=8, kmin=20, kmax=20, eta=1e3))
+    assert kept <= 1000.0 and info["held_back"] > 0 and info["nonfinite"] == 0
+
+
+def test_with_nothing_feasible_a_backup_that_violates_less_than_the_particle_runs() -> None:
+    ctx, _ = _context()
+    ctx.hold = np.tile([215.0, 256.0], (16, 1))  # the disc (r 15) ends 35 px from the centre: overlaps ~4.5 px
+    assert 4.0 < _exec_violation(ctx, ctx.hold) < 5.0
+    particle = torch.full((16, 2), 250.0)
+    steerer = InspoSteerer(np=4)
+    chunk, kind = steerer._backup(ctx, particle, violation=40.0)
+    assert kind == 5 and torch.allclose(chunk, torch.as_tensor(ctx.hold, dtype=torch.float32))
+    chunk, kind = steerer._backup(ctx, particle, violation=1.0)  # the particle violates less: it runs
+    assert kind == 3 and torch.equal(chunk, particle)

@@ -1,5 +1,8 @@
 from __future__ import annotations
 
+import io
+
+import pandas as pd
 import pytest
 
 from inspo_bench.report.tables import wilson
@@ -32,10 +35,6 @@ def test_table_formats_show_runs_and_nominal_in_parentheses(cli) -> None:
 
 def test_nominal_parentheses_come_from_the_unsteered_run_only(cli) -> None:
     """A steerer's constraints-off run (a diagnostic) must not replace the unsteered policy's nominal score."""
-    import io
-
-    import pandas as pd
-
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2", "--nominal")[0] == 0
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2")[0] == 0
     unsteered = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1])).iloc[0]["nominal"]
@@ -47,10 +46,7 @@ def test_nominal_parentheses_come_from_the_unsteered_run_only(cli) -> None:
 
 def test_nominal_parentheses_come_from_the_same_checkpoint(cli, isolated) -> None:
     """A retrained policy's runs beside the old one's: its row must not show the old checkpoint's nominal."""
-    import io
     import sqlite3
-
-    import pandas as pd
 
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2", "--nominal")[0] == 0
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2")[0] == 0
@@ -64,3 +60,12 @@ def test_a_database_with_only_nominal_runs_is_a_one_line_error(cli) -> None:
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1", "--nominal")[0] == 0
     code, _, error = cli("table", "--suite", "pusht")
     assert code == 2 and "no finished episodes of a constrained run" in error and "Traceback" not in error
+
+
+def test_runs_that_would_read_the_same_show_the_parameter_that_differs(cli) -> None:
+    for limit in ("0", "1000"):
+        args = ("run", "--suite", "smoke", "--steerer", "inspo", "--np", "4", "--kmax", "3", "--max-radius", limit)
+        assert cli(*args)[0] == 0
+    code, out, err = cli("table", "--format", "csv")
+    assert code == 0, err
+    assert sorted(pd.read_csv(io.StringIO(out))["param"]) == ["N_p=4, max_radius=0", "N_p=4, max_radius=1000"]

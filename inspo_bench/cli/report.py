@@ -21,7 +21,7 @@ def table(
     out_path: Annotated[Path | None, typer.Option("--out", help="Also write the table to this file.")] = None,
     columns: Annotated[str | None, typer.Option("--columns", help="Extra columns: planner (control steps with no "
                                                 "feasible particle, verified backups, unverified fallbacks, "
-                                                "non-finite particles).")] = None,
+                                                "non-finite particles, steps held back).")] = None,
     db_url: DbOption = None,
 ) -> None:
     """Render the paper-style results table from the database."""
@@ -161,7 +161,8 @@ def _planner_records(episodes: list) -> None:
     totals = plan_summary(e.extra for e in done)
     out.print(f"control steps {totals['control_steps']}: no feasible particle {totals['no_feasible']}, "
               f"ran the previous plan {totals['backup_previous']}, the holding chunk {totals['backup_hold']}, "
-              f"an unverified fallback {totals['unverified']}; some particle non-finite {totals['nonfinite_steps']}",
+              f"an unverified fallback {totals['unverified']}; some particle non-finite {totals['nonfinite_steps']}, "
+              f"held back {totals['held_steps']}",
               highlight=False)
     violating = [e for e in done if e.violated]
     if violating:

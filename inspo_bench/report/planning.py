@@ -1,8 +1,8 @@
 """What the planner did, from the per-control-step records a run stores (`episodes.extra.plan_info`).
 
 Per run: control steps with no feasible particle, steps that ran a verified backup (by kind) or an
-unverified fallback, steps where some particle went non-finite; per violating episode, the control
-step whose actions first broke a constraint and what the planner knew then.
+unverified fallback, steps where some particle went non-finite or had a step held back; per violating
+episode, the control step whose actions first broke a constraint and what the planner knew then.
 """
 
 from __future__ import annotations
@@ -10,10 +10,20 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from inspo_bench.steer.inspo import HOLD, PARTICLE, PREVIOUS, UNVERIFIED
+from inspo_bench.steer.inspo import (
+    HOLD,
+    PARTICLE,
+    PREVIOUS,
+    UNVERIFIED,
+    UNVERIFIED_HOLD,
+    UNVERIFIED_KINDS,
+    UNVERIFIED_PREVIOUS,
+)
 
 BACKUP_KINDS = {PARTICLE: "feasible particle", PREVIOUS: "previous plan (verified)",
-                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)"}
+                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)",
+                UNVERIFIED_PREVIOUS: "previous plan, the least violating (nothing verified)",
+                UNVERIFIED_HOLD: "holding chunk, the least violating (nothing verified)"}
 
 
 def _column(extra: dict[str, Any] | None, key: str) -> list[Any]:
@@ -23,7 +33,7 @@ def _column(extra: dict[str, Any] | None, key: str) -> list[Any]:
 def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
     """Counts over all control steps of the given episodes (keys absent from a steerer's records count 0)."""
     totals = {"control_steps": 0, "no_feasible": 0, "backup_previous": 0, "backup_hold": 0, "unverified": 0,
-              "nonfinite_steps": 0}
+              "nonfinite_steps": 0, "held_steps": 0}
     for extra in extras:
         steps = len((extra or {}).get("plan_s") or [])
         totals["control_steps"] += steps
@@ -31,8 +41,9 @@ def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
         backups = _column(extra, "backup")
         totals["backup_previous"] += backups.count(PREVIOUS)
         totals["backup_hold"] += backups.count(HOLD)
-        totals["unverified"] += backups.count(UNVERIFIED)
+        totals["unverified"] += sum(backups.count(kind) for kind in UNVERIFIED_KINDS)
         totals["nonfinite_steps"] += sum(bool(n) for n in _column(extra, "nonfinite"))
+        totals["held_steps"] += sum(bool(n) for n in _column(extra, "held_back"))
     return totals
 
 
@@ -49,7 +60,8 @@ def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str]:
         detail = f"{what}; {record.get('n_feasible')} feasible particles after {record.get('iterations')} iterations"
         if record.get("nonfinite"):
             detail += f"; {record['nonfinite']} particles non-finite"
-        return k, detail + ("" if record["backup"] == UNVERIFIED else " (the rollout model said feasible: model error)")
+        return k, detail + ("" if record["backup"] in UNVERIFIED_KINDS else
+                            " (the rollout model said feasible: model error)")
     if "feasible" in record:
         return k, "plan feasible on the rollout model (model error)" if record["feasible"] else \
             "plan infeasible on the rollout model"

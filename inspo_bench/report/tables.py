@@ -21,7 +21,8 @@ from inspo_bench.report.planning import plan_summary
 from inspo_bench.steer.config import declared
 
 FORMATS = ("rich", "markdown", "latex", "csv")
-PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps")
+PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps",
+                "held_steps")
 COLUMN_SETS = ("planner",)  # `table --columns planner`: what the planner did, from the per-step records
 
 
@@ -141,7 +142,7 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
             "run_id": int(run["id"]), "suite": run["suite"], "scene_set": scene_set_label(run["scene_seed"]),
             "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
-            "_param_key": _param_key(run["steerer"], run["params"]),
+            "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
             "_order": getattr(steerer_info(run["steerer"]), "order", 9),
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
             "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
@@ -155,9 +156,28 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
         })
     if not rows:  # e.g. only nominal runs so far: nothing to show rows for
         return pd.DataFrame()
-    frame = pd.DataFrame(rows)
+    frame = _label_differences(pd.DataFrame(rows))
     return frame.sort_values(["suite", "scene_set", "_order", "policy", "nfe", "_param_key", "param"]).drop(
-        columns=["_order", "_param_key"])
+        columns=["_order", "_param_key", "_params"])
+
+
+def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
+    """Rows that would read the same get the parameters that tell them apart in Param. (e.g. `max_radius=0`).
+
+    A stored run that predates a parameter had the value the steerer declares in `introduced`."""
+    keys = ["suite", "scene_set", "steerer", "policy", "nfe", "param"]
+    for _, group in frame.groupby(keys, dropna=False):
+        if len(group) < 2:
+            continue
+        introduced = getattr(steerer_info(group["steerer"].iloc[0]), "introduced", {})
+        params = {i: {**introduced, **p} for i, p in group["_params"].items()}
+        differing = sorted({k for p in params.values() for k in p
+                            if len({repr(q.get(k)) for q in params.values()}) > 1})
+        for i, p in params.items():
+            extra = ", ".join(f"{k}={p.get(k):g}" if isinstance(p.get(k), float) else f"{k}={p.get(k)}"
+                              for k in differing)
+            frame.at[i, "param"] = extra if frame.at[i, "param"] == "--" else f"{frame.at[i, 'param']}, {extra}"
+    return frame
 
 
 def _param_key(steerer: str, params: dict[str, Any]) -> float:
@@ -172,7 +192,7 @@ def display_rows(frame: pd.DataFrame, score_label: str,
     header = ["Method", "NFE", "Param.", score_label, "CR%", "Time [s]", "Viol.", "Median [s]", "n",
               "Success (95% CI)", "CR 95% CI"]
     if "planner" in columns:
-        header += ["No feasible", "Backup prev.", "Backup hold", "Unverified", "Non-finite"]
+        header += ["No feasible", "Backup prev.", "Backup hold", "Unverified", "Non-finite", "Held back"]
     body = []
     for _, r in frame.iterrows():
         score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
@@ -186,7 +206,7 @@ def display_rows(frame: pd.DataFrame, score_label: str,
         if "planner" in columns:  # counts of control steps, over all of the run's control steps
             steps = max(int(r["control_steps"]), 1)
             body[-1] += [f"{r[k]} ({100 * r[k] / steps:.1f}%)" for k in
-                         ("no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps")]
+                         PLANNER_KEYS[1:]]
     return header, body
 
 

@@ -16,13 +16,15 @@ execution chunk (a moving obstacle closing in, a wrist tilt the policy has alrea
 When no particle is feasible after K_max iterations, `fallback` decides:
 - `verified` (default): a backup chunk checked through the same rollout model and constraints, first
   the unexecuted remainder of the previous plan (padded by holding its last action), then the task's
-  holding chunk (`PlanContext.hold`: brake and stay); the first feasible one runs, else the
-  least-violating particle;
+  holding chunk (`PlanContext.hold`: brake and stay); the first feasible one runs, else whichever of
+  the least-violating particle and the two backups violates least;
 - `least-violating`: the particle whose execution chunk violates least (ties: lowest J);
 - `lowest-cost`: the particle with the lowest J;
 - `closest`: the particle closest to its reference noise, as if all were feasible.
 Each plan's info says which ran (`backup`: 0 a feasible particle, 1 the previous plan, 2 the holding
-chunk, 3 the fallback particle with nothing feasible) and how many particles went non-finite.
+chunk, 3 the fallback particle with nothing feasible, 4 and 5 the previous plan and the holding chunk
+when nothing was feasible but they violated least), how many particles went non-finite and how many
+particle steps `max_radius` held back.
 """
 
 from __future__ import annotations
@@ -41,6 +43,8 @@ from inspo_bench.steer.params import choice, non_negative, positive_int
 
 FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
 PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
+UNVERIFIED_PREVIOUS, UNVERIFIED_HOLD = 4, 5  # nothing feasible: a backup ran as the least violating
+UNVERIFIED_KINDS = (UNVERIFIED, UNVERIFIED_PREVIOUS, UNVERIFIED_HOLD)
 FEASIBLE_ON = ("execute", "chunk")
 positive = partial(non_negative, strictly=True)
 
@@ -60,6 +64,8 @@ class InspoConfig(SteererConfig):
     max_step: float = param(0.0, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
     max_norm: float = param(0.0, "INSPO keeps every particle within this many noise radii (0: no bound).",
                             non_negative)
+    max_radius: float = param(1000.0, "INSPO holds back a particle's step that would take it past this many "
+                                      "noise radii (0: no limit).", non_negative)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -72,7 +78,8 @@ class InspoSteerer(ConfiguredSteerer):
     label = "INSPO"
     order = 4
     Config = InspoConfig
-    introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0, "max_norm": 0.0}
+    introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0, "max_norm": 0.0,
+                                            "max_radius": 0.0}
 
     def reset(self) -> None:
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
@@ -93,27 +100,40 @@ class InspoSteerer(ConfiguredSteerer):
         cost = chunk_cost(ctx, actions, self.config.lambda_c)
         return actions, cost, cost.constraint + self.config.lambda_reg * noise_regularizer(x)
 
-    def descend(self, x: torch.Tensor, total: torch.Tensor) -> torch.Tensor:
-        """One gradient step on J for all particles at once (a NaN/Inf gradient entry moves nothing).
+    def descend(self, x: torch.Tensor, total: torch.Tensor) -> tuple[torch.Tensor, int]:
+        """One gradient step on J for all particles at once; returns the new particles and how many were held.
 
-        Large hinge weights can throw a particle far off the Gaussian shell, where the regularizer's own
-        gradient (cubic in ||x||) overshoots and the noise diverges to Inf within a few iterations. Two
-        bounds prevent it: `max_step` > 0 caps a particle's step at max_step * sqrt(dim x); `max_norm` > 0
-        pulls a particle that left the ball of max_norm * sqrt(dim x) back onto it."""
+        The regularizer's gradient is radial and cubic in ||x||: its step is alpha * x with
+        alpha = eta * lambda_reg * 4 (r - 1) / dim x, r = ||x||^2 / dim x. Once alpha > 2 (Push-T's
+        defaults: past 1.6 noise radii, where a hinge sometimes throws a particle) each step sends the
+        particle through the origin to a larger radius, r growing as r^3, and within a few iterations
+        its noise, and then its chunk, is Inf. Such far-out particles still explore (the policy sees
+        mostly their direction, and their sign flips each step), and bounding them measurably costs
+        feasible particles, so the plain step is kept and only a step that would take a particle past
+        `max_radius` noise radii (or to NaN/Inf) is held back: that particle stays where it is, so every
+        evaluated particle is finite and the policy never sees noise beyond the limit. Nothing else
+        changes where no particle gets that far. A NaN/Inf gradient entry moves nothing. Two optional
+        bounds: `max_step` > 0 caps a particle's step at max_step * sqrt(dim x); `max_norm` > 0 pulls a
+        particle that left the ball of max_norm * sqrt(dim x) back onto it."""
+        c = self.config
         (grad,) = torch.autograd.grad(total.where(torch.isfinite(total), 0.0).sum(), x)
-        step = self.config.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
+        x = x.detach()
+        step = c.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
         radius = x[0].numel() ** 0.5  # the Gaussian shell's radius, sqrt(dim x)
-        if self.config.max_step > 0:
-            step = step * _shrink(step, self.config.max_step * radius)
-        x = x - step
-        if self.config.max_norm > 0:  # back onto the ball: the regularizer's cubic gradient cannot blow up
-            x = x * _shrink(x, self.config.max_norm * radius)
-        return x.detach()
+        if c.max_step > 0:
+            step = step * _shrink(step, c.max_step * radius)
+        moved = x - step
+        if c.max_norm > 0:  # back onto the ball
+            moved = moved * _shrink(moved, c.max_norm * radius)
+        if c.max_radius <= 0:
+            return moved, 0
+        held = ~(moved.flatten(1).norm(dim=-1) <= c.max_radius * radius)  # NaN/Inf: held too
+        return torch.where(held.view(-1, *[1] * (x.dim() - 1)), x, moved), int(held.sum())
 
     def plan(self, ctx: PlanContext) -> Plan:
         c = self.config
         x, ref = self._initial(ctx)
-        nonfinite = 0
+        nonfinite = held_back = 0
         for iteration in range(1, c.kmax + 1):
             with torch.set_grad_enabled(iteration < c.kmax):  # the last iteration never steps
                 x.requires_grad_(iteration < c.kmax)
@@ -122,22 +142,24 @@ class InspoSteerer(ConfiguredSteerer):
             feasible = self._violation(cost) <= 0
             if (iteration >= c.kmin and bool(feasible.any())) or iteration == c.kmax:
                 break
-            x = self.descend(x, total)
+            x, held = self.descend(x, total)
+            held_back += held
         with torch.no_grad():
             chosen = self._select(x, ref, cost, total)
             keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: c.np // 2]
             self.warm = (x[keep].detach().clone(), ref[keep].clone())
             info = {"iterations": iteration, "feasible": bool(feasible[chosen]), "n_feasible": int(feasible.sum()),
-                    "cost": float(total[chosen]), "nonfinite": nonfinite, "backup": PARTICLE}
+                    "cost": float(total[chosen]), "nonfinite": nonfinite, "held_back": held_back, "backup": PARTICLE}
             chunk = actions[chosen].detach()
             if not bool(feasible.any()):
-                chunk, info["backup"] = self._backup(ctx, chunk)
+                chunk, info["backup"] = self._backup(ctx, chunk, float(self._violation(cost)[chosen]))
                 info["feasible"] = info["backup"] in (PREVIOUS, HOLD)
             self.previous = chunk
             return Plan(chunk.numpy(), info)
 
-    def _backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
-        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else `fallback`."""
+    def _backup(self, ctx: PlanContext, fallback: torch.Tensor, violation: float) -> tuple[torch.Tensor, int]:
+        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else the least
+        violating of those and `fallback` (the particle, violating by `violation`)."""
         if self.config.fallback != "verified":
             return fallback, UNVERIFIED
         candidates: list[tuple[torch.Tensor, int]] = []
@@ -148,9 +170,14 @@ class InspoSteerer(ConfiguredSteerer):
             candidates.append((_fit(torch.as_tensor(ctx.hold, dtype=fallback.dtype), len(fallback)), HOLD))
         if candidates:
             cost = chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]), self.config.lambda_c)
-            for (chunk, kind), ok in zip(candidates, (self._violation(cost) <= 0).tolist(), strict=True):
-                if ok:
+            violations = self._violation(cost).tolist()
+            for (chunk, kind), v in zip(candidates, violations, strict=True):
+                if v <= 0:
                     return chunk, kind
+            least = min(range(len(candidates)), key=violations.__getitem__)
+            if violations[least] < violation:
+                chunk, kind = candidates[least]
+                return chunk, UNVERIFIED_PREVIOUS if kind == PREVIOUS else UNVERIFIED_HOLD
         return fallback, UNVERIFIED
 
     def _violation(self, cost: ChunkCost) -> torch.Tensor:
