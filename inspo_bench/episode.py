@@ -6,7 +6,7 @@ import time
 import traceback
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -14,9 +14,17 @@ import torch
 from inspo_bench.features import stack_history
 from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
-from inspo_bench.steer.base import PlanContext, Steerer
+from inspo_bench.steer.base import Plan, PlanContext, Steerer
 from inspo_bench.steer.cost import NonFiniteActions
-from inspo_bench.tasks.base import Task
+from inspo_bench.tasks.base import StepOutcome, Task
+
+
+class EpisodeObserver(Protocol):
+    """Watches an episode as it is played (replays for figures and videos); never changes what happens."""
+
+    def planned(self, ctx: PlanContext, plan: Plan) -> None: ...
+
+    def stepped(self, env_step: int, outcome: StepOutcome) -> None: ...
 
 
 @dataclass
@@ -47,12 +55,12 @@ class EpisodeResult:
 
 
 def play_episode(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
-                 nominal: bool = False) -> EpisodeResult:
+                 nominal: bool = False, observer: EpisodeObserver | None = None) -> EpisodeResult:
     """Play one scene to success or the step limit; an exception becomes a 'failed' result."""
     start = time.perf_counter()
     result = EpisodeResult(scene.index, scene.seed, "done", started=time.time())
     try:
-        _play(task, policy, steerer, scene, suite, nominal, result)
+        _play(task, policy, steerer, scene, suite, nominal, result, observer)
     except Exception as exc:  # one broken episode must not sink the run: record it
         result.status = "failed"
         result.error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
@@ -61,7 +69,7 @@ def play_episode(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: 
 
 
 def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
-          nominal: bool, result: EpisodeResult) -> None:
+          nominal: bool, result: EpisodeResult, observer: EpisodeObserver | None = None) -> None:
     hz = suite.horizons
     task.reset(scene, constraints_on=not nominal)
     steerer.reset()
@@ -82,6 +90,8 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
         result.plan_s.append(time.perf_counter() - tic)
         result.control_steps += 1
         plan_infos.append(plan.info)
+        if observer is not None:
+            observer.planned(ctx, plan)
         if not np.all(np.isfinite(plan.actions[: hz.execute])):  # never send NaN/Inf to the robot
             raise NonFiniteActions(f"steerer '{steerer.name}' returned non-finite actions at control step "
                                    f"{result.control_steps}; nothing was executed")
@@ -94,6 +104,8 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
             if outcome.violated and violating_plans[-1:] != [result.control_steps]:
                 violating_plans.append(result.control_steps)
             would_violate += int(outcome.overlap)
+            if observer is not None:
+                observer.stepped(result.steps, outcome)
             history.append(task.observation())
             if result.task_success or result.steps >= suite.max_steps:
                 break

@@ -13,7 +13,7 @@ from typing import Any
 import torch
 
 from inspo_bench import registry
-from inspo_bench.episode import EpisodeResult, play_episode
+from inspo_bench.episode import EpisodeObserver, EpisodeResult, play_episode
 from inspo_bench.errors import UserError
 from inspo_bench.policies.base import GenerativePolicy, check_compatible
 from inspo_bench.spec import Scene, SuiteSpec, load_suite
@@ -74,8 +74,8 @@ class Worker:
         """The registered name (aliases resolved), or the `module:Class` the user gave."""
         return self.recipe.steerer if ":" in self.recipe.steerer else self.steerer.name
 
-    def play(self, scene: Scene) -> EpisodeResult:
-        return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal)
+    def play(self, scene: Scene, observer: EpisodeObserver | None = None) -> EpisodeResult:
+        return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal, observer)
 
 
 def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[str, Any]:

@@ -52,16 +52,18 @@ class ProjectionConfig(SteererConfig):
 
 
 class ProjectionSteerer(ConfiguredSteerer):
-    """The solver (and its sparsity pattern) is built once and reused across episodes."""
+    """The solver (and its sparsity pattern) is built on an episode's first constrained step and reused for
+    its later steps; each episode starts afresh, since OSQP warm-starts from its last solution and the
+    outcome must not depend on which episode a worker played before (version 2)."""
 
     name = "projection"
     label = "Action Projection"
     order = 3
+    version = 2
     Config = ProjectionConfig
     introduced: ClassVar[dict[str, Any]] = {"target": "rollout"}
 
-    def __init__(self, **params: Any) -> None:
-        super().__init__(**params)
+    def reset(self) -> None:
         self.solver: osqp.OSQP | None = None
         self.shape: tuple[int, int] | None = None
 

@@ -26,6 +26,7 @@ from inspo_bench.spec import Scene
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.can import rollout
 from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE, CanSim
+from inspo_bench.tasks.can.view import CanView
 
 # robomimic's low-dimensional Can observation: eef position (3), quaternion (4), gripper (2), object (14).
 FEATURES = {"state": (Feature("state", "state", (23,)),)}
@@ -108,6 +109,7 @@ class CanTask:
         self.tilt_margin = math.radians(float(tilt_margin_deg))
         self.horizon = horizon
         self.sim = CanSim()
+        self.view: CanView | None = None  # made on the first debug frame
         coeffs = rollout.load()
         self.pos_model = rollout.EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, horizon)
         self.rot_model = rollout.EefRollout(coeffs.rot_alpha, coeffs.rot_beta, ROT_SCALE, horizon)
@@ -162,6 +164,12 @@ class CanTask:
     def waypoints(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """The same features if every commanded delta were reached exactly (the paper's projection target)."""
         return self._features(self.exact_pos, self.exact_rot)
+
+    def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
+        """The front camera with the obstacle sphere shown and the eef's executed and planned paths."""
+        if self.view is None:
+            self.view = CanView()
+        return self.view.frame(self.sim.env, size, planned, executed)
 
     def holding_chunk(self, steps: int) -> np.ndarray:
         """Zero position and rotation deltas, the gripper as last commanded: stay (and keep the can held)."""

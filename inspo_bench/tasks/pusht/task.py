@@ -12,7 +12,7 @@ from inspo_bench.errors import UserError
 from inspo_bench.features import Feature, Observation
 from inspo_bench.spec import Scene
 from inspo_bench.tasks.base import StepOutcome
-from inspo_bench.tasks.pusht import geometry
+from inspo_bench.tasks.pusht import geometry, view
 from inspo_bench.tasks.pusht.rollout import AgentRollout
 from inspo_bench.tasks.pusht.sim import KP, KV, PushTSim
 
@@ -64,6 +64,10 @@ class PushTTask:
         overshoot: the position plus velocity * kv / kp."""
         target = np.clip(self.sim.agent_pos + self.sim.agent_vel * KV / KP, self.action_low, self.action_high)
         return np.repeat(target[None], steps, axis=0)
+
+    def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
+        """The table as people see it, with the regions and the executed and planned paths drawn."""
+        return view.debug_frame(self.sim, self.regions, size, planned, executed)
 
     def waypoints(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """The targets themselves, as the agent positions they ask for: (B, T, 1, 2)."""

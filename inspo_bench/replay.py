@@ -1,0 +1,221 @@
+"""Stored episodes played again, for pictures: the run's recipe, the scene and its seed, frames on request.
+
+Nothing is taken from a finished run's memory: the run row names the suite, steerer, parameters, policy
+and checkpoint digest, the scene set gives the scene, and the episode is re-simulated with one torch
+thread exactly as `run` played it. A replay whose outcome (score, violating steps, length) differs from
+the stored row is an error, never a picture. Frames are cached on disk by run, scene, size and step, so
+a second figure or report of the same episodes renders nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from PIL import Image
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from inspo_bench import db
+from inspo_bench.episode import EpisodeResult
+from inspo_bench.errors import UserError
+from inspo_bench.identity import stored_upgrade
+from inspo_bench.provenance import host
+from inspo_bench.scenestore import suite_scenes
+from inspo_bench.spec import Scene
+from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.tasks.base import StepOutcome
+from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker
+
+
+def frame_cache() -> Path:
+    return Path(os.environ.get("INSPO_FRAME_CACHE", "results/cache/frames"))
+
+
+@dataclass
+class Outcome:
+    """What an episode did, step by step, as far as pictures need it (env steps counted from 1)."""
+
+    steps: int
+    task_score: float
+    violated: bool
+    violation_steps: int
+    success_step: int | None = None
+    violating_steps: list[int] = field(default_factory=list)
+
+    @property
+    def first_violation(self) -> int | None:
+        return self.violating_steps[0] if self.violating_steps else None
+
+
+@dataclass
+class Replay:
+    run: db.Run
+    scene_index: int
+    outcome: Outcome
+    frames: dict[int, np.ndarray]  # env step (0: before the first action) -> (size, size, 3) uint8
+
+
+class FrameRecorder:
+    """An episode observer that renders the task's debug view at the wanted env steps (and each violation's
+    first step), with the current plan's predicted path and the path executed so far."""
+
+    def __init__(self, task: Any, size: int, wanted: Callable[[int], bool]) -> None:
+        self.task, self.size, self.wanted = task, size, wanted
+        self.frames: dict[int, np.ndarray] = {}
+        self.executed: list[np.ndarray] = []
+        self.planned_points: np.ndarray | None = None
+        self.outcome = Outcome(0, 0.0, False, 0)
+
+    def planned(self, ctx: PlanContext, plan: Plan) -> None:
+        with torch.no_grad():
+            self.planned_points = ctx.predict(torch.as_tensor(plan.actions, dtype=torch.float32)[None])[0].numpy()
+        if not self.executed and self.wanted(0):
+            self._render(0)
+
+    def stepped(self, env_step: int, outcome: StepOutcome) -> None:
+        if outcome.features is not None:
+            self.executed.append(np.asarray(outcome.features))
+        o = self.outcome
+        o.steps, o.task_score = env_step, max(o.task_score, outcome.task_score)
+        if outcome.violated:
+            o.violated, o.violation_steps = True, o.violation_steps + 1
+            o.violating_steps.append(env_step)
+        if outcome.success and o.success_step is None:
+            o.success_step = env_step
+        if self.wanted(env_step) or (outcome.violated and o.violation_steps == 1) or \
+                (outcome.success and o.success_step == env_step):
+            self._render(env_step)
+
+    def _render(self, env_step: int) -> None:
+        executed = np.stack(self.executed) if self.executed else np.zeros((0, 1, 2))
+        self.frames[env_step] = self.task.debug_frame(self.size, self.planned_points, executed)
+
+
+def load_run(engine: Any, run_id: int) -> tuple[db.Run, dict[int, db.Episode]]:
+    with Session(engine) as session:
+        run = session.get(db.Run, run_id)
+        if run is None:
+            raise UserError(f"no run {run_id} in the database")
+        episodes = {e.scene_index: e for e in session.scalars(select(db.Episode).where(db.Episode.run_id == run_id))}
+        session.expunge_all()
+    return run, episodes
+
+
+def recipe_of(run: db.Run) -> Recipe:
+    """The run's recipe; parameters added since it was stored get the values it planned with."""
+    recipe = Recipe(run.suite, run.steerer, {}, run.policy, run.nominal, run.nfe if (run.nfe or 1) > 1 else None)
+    probe = Worker(recipe)
+    upgraded = stored_upgrade(probe)(run.config)
+    if upgraded is None:
+        raise UserError(f"run {run.id} was made by another version of steerer '{run.steerer}': it cannot be replayed")
+    return Recipe(run.suite, run.steerer, upgraded["params"], run.policy, run.nominal, recipe.nfe)
+
+
+def _worker_for(run: db.Run) -> Worker:
+    try:
+        worker = Worker(recipe_of(run))
+    except FileNotFoundError as exc:
+        raise UserError(f"run {run.id}: its policy '{run.policy}' cannot be loaded ({exc})") from None
+    if run.checkpoint_sha256 and worker.policy.digest != run.checkpoint_sha256:
+        raise UserError(f"run {run.id} used checkpoint {run.checkpoint_sha256[:12]}..., the policy '{run.policy}' "
+                        f"here is {str(worker.policy.digest)[:12]}...: that checkpoint is missing, no replay")
+    if worker.suite.semantic() != run.config.get("suite"):
+        raise UserError(f"run {run.id}: suite '{run.suite}' has changed since the run; it cannot be replayed")
+    return worker
+
+
+def scene_of(worker: Worker, run: db.Run, scene_index: int) -> Scene:
+    n = max(scene_index + 1, worker.suite.n_scenes) if run.scene_seed is not None else None
+    scenes, scene_set = suite_scenes(worker.suite, n, run.scene_seed)
+    if scene_set != run.config.get("scenes") or not 0 <= scene_index < len(scenes):
+        raise UserError(f"scene {scene_index} is not in run {run.id}'s scene set")
+    return scenes[scene_index]
+
+
+def evenly_spaced(last_step: int, count: int) -> list[int]:
+    return sorted({round(float(s)) for s in np.linspace(0, last_step, count)})
+
+
+def replay(engine: Any, run_id: int, scene_index: int, size: int, steps: Iterable[int] | None = None,
+           every: int | None = None, count: int | None = None) -> Replay:
+    """Frames of one stored episode from the cache or re-simulated: at `steps`, every `every` env steps, or
+    `count` evenly spaced ones; always also at the first violating step and at success."""
+    run, episodes = load_run(engine, run_id)
+    episode = episodes.get(scene_index)
+    if episode is None or episode.status != "done":
+        raise UserError(f"run {run_id} has no finished episode for scene {scene_index} "
+                        f"(its scenes: {_ranges(sorted(episodes))})")
+    wanted_steps = set(steps or ()) | set(evenly_spaced(episode.steps or 0, count) if count else ())
+    folder = frame_cache() / run.config_hash[:16] / f"scene{scene_index}" / f"px{size}"
+    cached = _read_cache(folder)
+    if cached is not None:
+        outcome, frames = cached
+        want = wanted_steps | _extra_steps(outcome) | (set(range(0, outcome.steps + 1, every)) if every else set())
+        if all(step in frames for step in want if step <= outcome.steps):
+            return Replay(run, scene_index, outcome, {s: _load_frame(frames[s]) for s in sorted(want) if s in frames})
+    worker = _worker_for(run)
+    scene = scene_of(worker, run, scene_index)
+    if scene.seed != episode.seed:
+        raise UserError(f"run {run_id} scene {scene_index}: the stored seed {episode.seed} is not the scene's "
+                        f"{scene.seed}; the scene set has changed")
+    recorder = FrameRecorder(worker.task, size, lambda s: s in wanted_steps or bool(every and s % every == 0))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(EPISODE_THREADS)
+    try:
+        result = worker.play(scene, observer=recorder)
+    finally:
+        torch.set_num_threads(threads)
+    _check_reproduced(run, episode, result)
+    recorder.outcome.steps = result.steps
+    _write_cache(folder, recorder.outcome, recorder.frames)
+    return Replay(run, scene_index, recorder.outcome, recorder.frames)
+
+
+def _extra_steps(outcome: Outcome) -> set[int]:
+    return {s for s in (outcome.first_violation, outcome.success_step) if s is not None}
+
+
+def _check_reproduced(run: db.Run, episode: db.Episode, result: EpisodeResult) -> None:
+    if result.status != "done":
+        raise UserError(f"replay of run {run.id} scene {episode.scene_index} failed: "
+                        f"{(result.error or '').splitlines()[0]}")
+    stored = (round(episode.task_score or 0.0, 6), episode.violation_steps, episode.steps)
+    replayed = (round(result.task_score, 6), result.violation_steps, result.steps)
+    if stored != replayed:
+        raise UserError(f"replay of run {run.id} scene {episode.scene_index} did not reproduce the stored episode "
+                        f"(task score, violating steps, steps: {replayed} here, {stored} stored; the run was made "
+                        f"on {run.host}, this is {host()})")
+
+
+def _read_cache(folder: Path) -> tuple[Outcome, dict[int, Path]] | None:
+    try:
+        outcome = Outcome(**json.loads((folder / "outcome.json").read_text()))
+    except (OSError, ValueError, TypeError):
+        return None
+    return outcome, {int(p.stem): p for p in folder.glob("*.png") if p.stem.isdigit()}
+
+
+def _write_cache(folder: Path, outcome: Outcome, frames: dict[int, np.ndarray]) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for step, frame in frames.items():
+        Image.fromarray(frame).save(folder / f"{step}.png")
+    (folder / "outcome.json").write_text(json.dumps(asdict(outcome)))
+
+
+def _load_frame(path: Path) -> np.ndarray:
+    with Image.open(path) as image:
+        return np.asarray(image.convert("RGB"))
+
+
+def _ranges(indices: list[int]) -> str:
+    if not indices:
+        return "none"
+    return f"{indices[0]}-{indices[-1]}" if indices == list(range(indices[0], indices[-1] + 1)) else \
+        ", ".join(map(str, indices))

@@ -1,0 +1,96 @@
+"""The paper's trade-offs as plots (matplotlib, no display): score against planning time, CR against N_p,
+CR and score against the guidance strength w; one figure per suite and scene set, from `summary_frame`."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import pandas as pd
+
+Z95 = 1.96
+
+
+def score_ci(row: pd.Series) -> float:
+    """Half-width of the 95% CI of the mean score (normal approximation over episodes)."""
+    return Z95 * row["score_sd"] / math.sqrt(row["n"]) if row["n"] > 1 else 0.0
+
+
+def tradeoff(frame: pd.DataFrame, title: str, score_label: str, path: Path) -> Path:
+    """Score (95% CI) against median planning time per control step, one point per table row."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for method, rows in frame.groupby("method", sort=False):
+        ax.errorbar(rows["time_median"], rows["score"], yerr=rows.apply(score_ci, axis=1), fmt="o", capsize=3,
+                    label=method)
+        for _, r in rows.iterrows():
+            if r["param"] != "--":
+                ax.annotate(r["param"], (r["time_median"], r["score"]), textcoords="offset points", xytext=(5, 4),
+                            fontsize=7)
+    ax.set_xscale("log")
+    ax.set_xlabel("planning time per control step, median [s] (log)")
+    ax.set_ylabel(f"{score_label} (95% CI)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return _save(fig, path)
+
+
+def sweep(frame: pd.DataFrame, steerer: str, key: str, xlabel: str, title: str, score_label: str,
+          path: Path) -> Path | None:
+    """CR and score against one swept parameter of one steerer (a line per NFE); None if nothing swept."""
+    rows = frame[frame["steerer"] == steerer].copy()
+    rows["x"] = [p.get(key) for p in rows["params"]]
+    rows = rows[rows["x"].notna()]
+    if rows["x"].nunique() < 2:
+        return None
+    rows["line"] = [_line_label(nfe, p, key, rows) for nfe, p in zip(rows["nfe"], rows["params"], strict=True)]
+    fig, (cr_ax, score_ax) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for label, group in rows.sort_values("x").groupby("line", sort=False):
+        cr_ax.plot(group["x"], group["cr"], "o-", label=label or None)
+        score_ax.errorbar(group["x"], group["score"], yerr=group.apply(score_ci, axis=1), fmt="o-", capsize=3,
+                          label=label or None)
+    for ax, ylabel in ((cr_ax, "CR [%]"), (score_ax, score_label)):
+        ax.set_xscale("log" if rows["x"].max() / max(rows["x"].min(), 1e-12) > 20 else "linear")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        if rows["line"].nunique() > 1:
+            ax.legend(fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _line_label(nfe: int, params: dict, key: str, rows: pd.DataFrame) -> str:
+    """What tells this row's line apart: its NFE and the other parameters that differ between rows."""
+    others = {k for p in rows["params"] for k in p if k != key and len({repr(q.get(k)) for q in rows["params"]}) > 1}
+    parts = ([f"NFE {nfe}"] if rows["nfe"].nunique() > 1 else []) + [_value(k, params.get(k)) for k in sorted(others)]
+    return ", ".join(parts)
+
+
+def _value(key: str, value: object) -> str:
+    return f"{key}={value:g}" if isinstance(value, float) else f"{key}={value}"
+
+
+def suite_plots(frame: pd.DataFrame, name: str, score_label: str, folder: Path) -> list[Path]:
+    """Every plot that the rows of one suite and scene set support."""
+    stem = name.replace(" ", "_").replace(",", "")
+    made = [tradeoff(frame, f"{name}: score against planning time", score_label, folder / f"{stem}_tradeoff.png")]
+    for steerer, key, xlabel, what in (("inspo", "np", "N_p", "INSPO particles"),
+                                       ("guided", "w", "guidance strength w", "guidance strength")):
+        path = sweep(frame, steerer, key, xlabel, f"{name}: {what}", score_label,
+                     folder / f"{stem}_{steerer}_{key}.png")
+        if path is not None:
+            made.append(path)
+    return made
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

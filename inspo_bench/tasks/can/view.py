@@ -1,0 +1,54 @@
+"""Can for people: a MuJoCo camera picture with the obstacle sphere shown (geom group 5, which no policy
+camera draws), the end effector's executed path (grey) and the current plan's predicted path (blue)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from inspo_bench.tasks.can.sim import OBSTACLE_GROUP
+
+CAMERA = "frontview"
+PATH_RGBA = np.array([0.45, 0.45, 0.45, 1.0], dtype=np.float32)
+PLAN_RGBA = np.array([0.15, 0.35, 0.95, 1.0], dtype=np.float32)
+DOT_RADIUS = 0.008  # m
+
+
+class CanView:
+    """One offscreen renderer per size, reused for every frame (EGL; Mesa's software renderer here)."""
+
+    def __init__(self) -> None:
+        self.renderers: dict[int, Any] = {}
+
+    def frame(self, env: Any, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
+        import mujoco
+
+        model, data = env.sim.model._model, env.sim.data._data
+        if size not in self.renderers:
+            self.renderers[size] = mujoco.Renderer(model, size, size)
+        renderer = self.renderers[size]
+        option = mujoco.MjvOption()
+        option.geomgroup[OBSTACLE_GROUP] = 1
+        renderer.update_scene(data, camera=CAMERA, scene_option=option)
+        for points, rgba in ((executed, PATH_RGBA), (planned, PLAN_RGBA)):
+            if points is not None:
+                _add_dots(renderer.scene, np.asarray(points).reshape(-1, np.asarray(points).shape[-1])[:, :3], rgba)
+        return renderer.render().copy()
+
+    def close(self) -> None:
+        for renderer in self.renderers.values():
+            renderer.close()
+        self.renderers.clear()
+
+
+def _add_dots(scene: Any, points: np.ndarray, rgba: np.ndarray) -> None:
+    import mujoco
+
+    size = np.array([DOT_RADIUS, 0.0, 0.0])
+    for point in points:
+        if scene.ngeom >= scene.maxgeom:
+            return
+        mujoco.mjv_initGeom(scene.geoms[scene.ngeom], mujoco.mjtGeom.mjGEOM_SPHERE, size,
+                            np.asarray(point, dtype=np.float64), np.eye(3).ravel(), rgba)
+        scene.ngeom += 1

@@ -1,0 +1,28 @@
+"""An episode is defined by (suite, scene, seed), never by what the worker played before it: each steerer,
+with the state it keeps between control steps (warm starts, OSQP's warm-started solver), plays scene 1 the
+same fresh as after scene 0. Replays for figures depend on it."""
+
+from __future__ import annotations
+
+import pytest
+
+from inspo_bench.scenestore import frozen_scenes
+from inspo_bench.worker import Recipe, Worker
+
+CASES = [("none", {}, None), ("best_of_n", {"n": 4}, None), ("projection", {}, None),
+         ("inspo", {"np": 4, "kmax": 3}, None), ("guided", {}, 10)]
+
+
+@pytest.mark.parametrize(("steerer", "params", "nfe"), CASES, ids=[c[0] for c in CASES])
+def test_an_episode_does_not_depend_on_the_episode_before(steerer: str, params: dict, nfe: int | None) -> None:
+    def outcome(worker: Worker, scene) -> tuple:
+        result = worker.play(scene)
+        assert result.status == "done", result.error
+        return result.task_score, result.violation_steps, result.steps, result.extra["plan_info"]
+
+    fresh = Worker(Recipe("smoke", steerer, params, nfe=nfe))
+    scenes, _ = frozen_scenes(fresh.suite)
+    alone = outcome(fresh, scenes[1])
+    seasoned = Worker(Recipe("smoke", steerer, params, nfe=nfe))
+    outcome(seasoned, scenes[0])
+    assert outcome(seasoned, scenes[1]) == alone
