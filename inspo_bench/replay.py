@@ -26,7 +26,7 @@ from inspo_bench import db
 from inspo_bench.episode import EpisodeResult
 from inspo_bench.errors import UserError
 from inspo_bench.identity import stored_upgrade
-from inspo_bench.provenance import host
+from inspo_bench.provenance import git_rev, host
 from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene
 from inspo_bench.steer.base import Plan, PlanContext
@@ -189,9 +189,11 @@ def _check_reproduced(run: db.Run, episode: db.Episode, result: EpisodeResult) -
     stored = (round(episode.task_score or 0.0, 6), episode.violation_steps, episode.steps)
     replayed = (round(result.task_score, 6), result.violation_steps, result.steps)
     if stored != replayed:
+        where = f"on {run.host}, this is {host()}" if run.host != host() else \
+            f"on this kind of machine, at git revision {(run.git_rev or '?')[:12]}, this is {(git_rev() or '?')[:12]}"
         raise UserError(f"replay of run {run.id} scene {episode.scene_index} did not reproduce the stored episode "
                         f"(task score, violating steps, steps: {replayed} here, {stored} stored; the run was made "
-                        f"on {run.host}, this is {host()})")
+                        f"{where})")
 
 
 def _read_cache(folder: Path) -> tuple[Outcome, dict[int, Path]] | None:

@@ -208,15 +208,3 @@ def test_max_radius_keeps_every_particle_finite_where_plain_descent_runs_to_inf(
     assert not runaway < 1e6 and info["held_back"] == 0  # a million noise radii out, or Inf
     kept, info = farthest(InspoSteerer(np=8, kmin=20, kmax=20, eta=1e3))
     assert kept <= 1000.0 and info["held_back"] > 0 and info["nonfinite"] == 0
-
-
-def test_with_nothing_feasible_a_backup_that_violates_less_than_the_particle_runs() -> None:
-    ctx, _ = _context()
-    ctx.hold = np.tile([215.0, 256.0], (16, 1))  # the disc (r 15) ends 35 px from the centre: overlaps ~4.5 px
-    assert 4.0 < _exec_violation(ctx, ctx.hold) < 5.0
-    particle = torch.full((16, 2), 250.0)
-    steerer = InspoSteerer(np=4)
-    chunk, kind = steerer._backup(ctx, particle, violation=40.0)
-    assert kind == 5 and torch.allclose(chunk, torch.as_tensor(ctx.hold, dtype=torch.float32))
-    chunk, kind = steerer._backup(ctx, particle, violation=1.0)  # the particle violates less: it runs
-    assert kind == 3 and torch.equal(chunk, particle)

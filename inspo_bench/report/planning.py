@@ -10,20 +10,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from inspo_bench.steer.inspo import (
-    HOLD,
-    PARTICLE,
-    PREVIOUS,
-    UNVERIFIED,
-    UNVERIFIED_HOLD,
-    UNVERIFIED_KINDS,
-    UNVERIFIED_PREVIOUS,
-)
+from inspo_bench.steer.inspo import HOLD, PARTICLE, PREVIOUS, UNVERIFIED
 
 BACKUP_KINDS = {PARTICLE: "feasible particle", PREVIOUS: "previous plan (verified)",
-                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)",
-                UNVERIFIED_PREVIOUS: "previous plan, the least violating (nothing verified)",
-                UNVERIFIED_HOLD: "holding chunk, the least violating (nothing verified)"}
+                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)"}
 
 
 def _column(extra: dict[str, Any] | None, key: str) -> list[Any]:
@@ -41,7 +31,7 @@ def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
         backups = _column(extra, "backup")
         totals["backup_previous"] += backups.count(PREVIOUS)
         totals["backup_hold"] += backups.count(HOLD)
-        totals["unverified"] += sum(backups.count(kind) for kind in UNVERIFIED_KINDS)
+        totals["unverified"] += backups.count(UNVERIFIED)
         totals["nonfinite_steps"] += sum(bool(n) for n in _column(extra, "nonfinite"))
         totals["held_steps"] += sum(bool(n) for n in _column(extra, "held_back"))
     return totals
@@ -60,8 +50,7 @@ def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str]:
         detail = f"{what}; {record.get('n_feasible')} feasible particles after {record.get('iterations')} iterations"
         if record.get("nonfinite"):
             detail += f"; {record['nonfinite']} particles non-finite"
-        return k, detail + ("" if record["backup"] in UNVERIFIED_KINDS else
-                            " (the rollout model said feasible: model error)")
+        return k, detail + ("" if record["backup"] == UNVERIFIED else " (the rollout model said feasible: model error)")
     if "feasible" in record:
         return k, "plan feasible on the rollout model (model error)" if record["feasible"] else \
             "plan infeasible on the rollout model"

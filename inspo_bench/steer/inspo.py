@@ -16,14 +16,13 @@ execution chunk (a moving obstacle closing in, a wrist tilt the policy has alrea
 When no particle is feasible after K_max iterations, `fallback` decides:
 - `verified` (default): a backup chunk checked through the same rollout model and constraints, first
   the unexecuted remainder of the previous plan (padded by holding its last action), then the task's
-  holding chunk (`PlanContext.hold`: brake and stay); the first feasible one runs, else whichever of
-  the least-violating particle and the two backups violates least;
+  holding chunk (`PlanContext.hold`: brake and stay); the first feasible one runs, else the
+  least-violating particle;
 - `least-violating`: the particle whose execution chunk violates least (ties: lowest J);
 - `lowest-cost`: the particle with the lowest J;
 - `closest`: the particle closest to its reference noise, as if all were feasible.
 Each plan's info says which ran (`backup`: 0 a feasible particle, 1 the previous plan, 2 the holding
-chunk, 3 the fallback particle with nothing feasible, 4 and 5 the previous plan and the holding chunk
-when nothing was feasible but they violated least), how many particles went non-finite and how many
+chunk, 3 the fallback particle with nothing feasible), how many particles went non-finite and how many
 particle steps `max_radius` held back.
 """
 
@@ -43,8 +42,6 @@ from inspo_bench.steer.params import choice, non_negative, positive_int
 
 FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
 PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
-UNVERIFIED_PREVIOUS, UNVERIFIED_HOLD = 4, 5  # nothing feasible: a backup ran as the least violating
-UNVERIFIED_KINDS = (UNVERIFIED, UNVERIFIED_PREVIOUS, UNVERIFIED_HOLD)
 FEASIBLE_ON = ("execute", "chunk")
 positive = partial(non_negative, strictly=True)
 
@@ -152,14 +149,13 @@ class InspoSteerer(ConfiguredSteerer):
                     "cost": float(total[chosen]), "nonfinite": nonfinite, "held_back": held_back, "backup": PARTICLE}
             chunk = actions[chosen].detach()
             if not bool(feasible.any()):
-                chunk, info["backup"] = self._backup(ctx, chunk, float(self._violation(cost)[chosen]))
+                chunk, info["backup"] = self._backup(ctx, chunk)
                 info["feasible"] = info["backup"] in (PREVIOUS, HOLD)
             self.previous = chunk
             return Plan(chunk.numpy(), info)
 
-    def _backup(self, ctx: PlanContext, fallback: torch.Tensor, violation: float) -> tuple[torch.Tensor, int]:
-        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else the least
-        violating of those and `fallback` (the particle, violating by `violation`)."""
+    def _backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
+        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else `fallback`."""
         if self.config.fallback != "verified":
             return fallback, UNVERIFIED
         candidates: list[tuple[torch.Tensor, int]] = []
@@ -170,14 +166,9 @@ class InspoSteerer(ConfiguredSteerer):
             candidates.append((_fit(torch.as_tensor(ctx.hold, dtype=fallback.dtype), len(fallback)), HOLD))
         if candidates:
             cost = chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]), self.config.lambda_c)
-            violations = self._violation(cost).tolist()
-            for (chunk, kind), v in zip(candidates, violations, strict=True):
-                if v <= 0:
+            for (chunk, kind), ok in zip(candidates, (self._violation(cost) <= 0).tolist(), strict=True):
+                if ok:
                     return chunk, kind
-            least = min(range(len(candidates)), key=violations.__getitem__)
-            if violations[least] < violation:
-                chunk, kind = candidates[least]
-                return chunk, UNVERIFIED_PREVIOUS if kind == PREVIOUS else UNVERIFIED_HOLD
         return fallback, UNVERIFIED
 
     def _violation(self, cost: ChunkCost) -> torch.Tensor:
