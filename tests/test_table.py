@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import io
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -69,3 +70,16 @@ def test_runs_that_would_read_the_same_show_the_parameter_that_differs(cli) -> N
     code, out, err = cli("table", "--format", "csv")
     assert code == 0, err
     assert sorted(pd.read_csv(io.StringIO(out))["param"]) == ["N_p=4, max_radius=0", "N_p=4, max_radius=1000"]
+
+
+def test_pool_makes_one_row_of_a_configuration_over_its_generated_scene_sets(cli) -> None:
+    tiny = ("--suite", str(Path(__file__).parent / "data" / "tiny.toml"), "--policy", "tiny_task:tiny_policy")
+    for seed in ("5", "6"):
+        assert cli("run", *tiny, "--steerer", "none", "--scene-seed", seed, "--scenes", "2")[0] == 0
+    assert cli("run", *tiny, "--steerer", "none")[0] == 0  # the frozen scenes stay apart
+    separate = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))
+    assert sorted(separate["n"]) == [2, 2, 3]
+    code, out, err = cli("table", "--format", "csv", "--pool")
+    assert code == 0, err
+    pooled = pd.read_csv(io.StringIO(out)).set_index("scene_set")["n"].to_dict()
+    assert pooled == {"frozen": 3, "scene seeds 5, 6 pooled": 4}

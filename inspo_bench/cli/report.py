@@ -22,6 +22,9 @@ def table(
     columns: Annotated[str | None, typer.Option("--columns", help="Extra columns: planner (control steps with no "
                                                 "feasible particle, verified backups, unverified fallbacks, "
                                                 "non-finite particles, steps held back).")] = None,
+    pool: Annotated[bool, typer.Option("--pool", help="One row per configuration over all its generated scene "
+                                                      "sets (held-out evidence pooled); frozen runs stay apart.")]
+    = False,
     db_url: DbOption = None,
 ) -> None:
     """Render the paper-style results table from the database."""
@@ -33,7 +36,7 @@ def table(
     extra = tuple(c.strip() for c in (columns or "").split(",") if c.strip())
     if set(extra) - set(tables.COLUMN_SETS):
         raise UserError(f"--columns must be among {', '.join(tables.COLUMN_SETS)}, got '{columns}'")
-    frame = tables.summary_frame(db.open_db(db_url), suite)
+    frame = tables.summary_frame(db.open_db(db_url), suite, pool)
     if frame.empty:
         raise UserError(f"no finished episodes of a constrained run{f' for suite {suite}' if suite else ''} in "
                         f"{db.safe_url(db.resolve_url(db_url))} (nominal runs only fill the parentheses)")

@@ -6,6 +6,7 @@ score of the same policy on the same scenes in parentheses.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -113,8 +114,28 @@ def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.Dat
     return runs, eps
 
 
-def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
-    """One row per (non-nominal) run with the paper's metrics; nominal runs feed the parentheses."""
+def _pools(runs: pd.DataFrame, pool: bool) -> list[tuple[pd.Series, list[int], str]]:
+    """(representative run, its run ids, scene-set label) per table row: each run alone, or with `pool` the
+    runs of one configuration on every generated scene set together (the frozen scenes stay apart)."""
+    if not pool:
+        return [(run, [int(run["id"])], scene_set_label(run["scene_seed"])) for _, run in runs.iterrows()]
+    groups: dict[Any, list[pd.Series]] = {}
+    for _, run in runs.iterrows():
+        frozen = scene_set_label(run["scene_seed"]) == "frozen"
+        config = {k: v for k, v in run["config"].items() if k not in ("scenes", "scene_seed")}
+        key = (frozen, int(run["id"]) if frozen else json.dumps(config, sort_keys=True, default=str))
+        groups.setdefault(key, []).append(run)
+    pooled = []
+    for (frozen, _), members in groups.items():
+        seeds = sorted(int(m["scene_seed"]) for m in members) if not frozen else []
+        label = "frozen" if frozen else "scene seeds " + ", ".join(map(str, seeds)) + " pooled"
+        pooled.append((members[0], [int(m["id"]) for m in members], label))
+    return pooled
+
+
+def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) -> pd.DataFrame:
+    """One row per (non-nominal) run with the paper's metrics; nominal runs feed the parentheses. With `pool`,
+    a configuration's runs on the generated scene sets make one row (the held-out evidence pooled)."""
     runs, eps = load_frames(engine, suite)
     if runs.empty or eps.empty:
         return pd.DataFrame()
@@ -122,33 +143,35 @@ def summary_frame(engine: Engine, suite: str | None = None) -> pd.DataFrame:
     # The parentheses are the unsteered policy's own nominal score (a nominal run of a steerer, e.g. INSPO with
     # the constraints off, is a diagnostic and must not stand in for it), from the same checkpoint: a database
     # may hold runs of a retrained policy beside the old one's.
-    def same_policy(run: pd.Series) -> tuple[Any, ...]:
-        return run["suite"], run["policy"], run["checkpoint_sha256"], run["config"]["scenes"], run["nfe"]
+    def same_policy(run: pd.Series, scene_set: str) -> tuple[Any, ...]:
+        return run["suite"], run["policy"], run["checkpoint_sha256"], scene_set, run["nfe"]
 
     nominal: dict[tuple[Any, ...], float] = {}
-    for _, run in runs[runs["nominal"] & (runs["steerer"] == "none")].iterrows():
-        group = done[done["run_id"] == run["id"]]
+    for run, ids, scene_set in _pools(runs[runs["nominal"] & (runs["steerer"] == "none")], pool):
+        group = done[done["run_id"].isin(ids)]
         if len(group):
-            nominal[same_policy(run)] = float(group["task_score"].mean())
+            key = run["config"]["scenes"] if len(ids) == 1 else scene_set
+            nominal[same_policy(run, key)] = float(group["task_score"].mean())
     rows = []
-    for _, run in runs[~runs["nominal"]].iterrows():
-        group = done[done["run_id"] == run["id"]]
+    for run, ids, scene_set in _pools(runs[~runs["nominal"]], pool):
+        group = done[done["run_id"].isin(ids)]
         n = len(group)
         if n == 0:
             continue
         mean_t, std_t = _pooled_time(group)
         n_succ, n_viol = int(group["success"].sum()), int(group["violated"].sum())
         rows.append({
-            "run_id": int(run["id"]), "suite": run["suite"], "scene_set": scene_set_label(run["scene_seed"]),
+            "run_id": int(run["id"]), "run_ids": ids, "suite": run["suite"], "scene_set": scene_set,
             "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
             "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
             "_order": getattr(steerer_info(run["steerer"]), "order", 9),
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
-            "n": n, "failed": int((eps["run_id"] == run["id"]).sum()) - n,
+            "n": n, "failed": int(eps["run_id"].isin(ids).sum()) - n,
             "score": float(group["score"].mean()), "score_sd": float(group["score"].std(ddof=1)) if n > 1 else 0.0,
             "params": {**getattr(steerer_info(run["steerer"]), "introduced", {}), **run["params"]},
-            "nominal": nominal.get(same_policy(run), math.nan) if run["steerer"] == "none" else math.nan,
+            "nominal": nominal.get(same_policy(run, run["config"]["scenes"] if len(ids) == 1 else scene_set),
+                                   math.nan) if run["steerer"] == "none" else math.nan,
             "success": n_succ, "success_ci": wilson(n_succ, n),
             "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
             "time_mean": mean_t, "time_std": std_t, "time_median": _median(group["plan_s"]),
