@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -133,3 +133,7 @@ _heldout:
 	    $(BENCH) run --suite $(SUITE) --scene-seed $$s --scenes 20 $$a --workers 2 --db $(HELDOUT_DB) || exit 1; \
 	  done; done
 	$(BENCH) table --suite $(SUITE) --db $(HELDOUT_DB) --format markdown --out results/heldout_$(SUITE).md
+
+# The HTML report of the main database: tables, plots, one strip and one INSPO video per suite, provenance.
+report: install
+	$(BENCH) report --scene 0 --out results/report.html

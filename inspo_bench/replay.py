@@ -161,6 +161,8 @@ def replay(engine: Any, run_id: int, scene_index: int, size: int, steps: Iterabl
         if all(step in frames for step in want if step <= outcome.steps):
             return Replay(run, scene_index, outcome, {s: _load_frame(frames[s]) for s in sorted(want) if s in frames})
     worker = _worker_for(run)
+    if not hasattr(worker.task, "debug_frame"):
+        raise UserError(f"task '{worker.suite.task}' has no debug view (Task.debug_frame): it cannot be pictured")
     scene = scene_of(worker, run, scene_index)
     if scene.seed != episode.seed:
         raise UserError(f"run {run_id} scene {scene_index}: the stored seed {episode.seed} is not the scene's "

@@ -197,6 +197,8 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
         params = {i: {**introduced, **p} for i, p in group["_params"].items()}
         differing = sorted({k for p in params.values() for k in p
                             if len({repr(q.get(k)) for q in params.values()}) > 1})
+        if not differing:  # the same parameters (another steerer version): nothing to add
+            continue
         for i, p in params.items():
             extra = ", ".join(f"{k}={p.get(k):g}" if isinstance(p.get(k), float) else f"{k}={p.get(k)}"
                               for k in differing)

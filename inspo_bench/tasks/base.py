@@ -61,7 +61,9 @@ class Task(Protocol):
     # holding_chunk(steps) -> (steps, action_dim): actions that brake and stay where the robot is, INSPO's
     #     last verified backup;
     # waypoints() -> f(chunks (B, T, A)) -> features (B, T, S, F) as `predictor()` returns them, but as if
-    #     every command were reached exactly (the paper's action projection constrains these).
+    #     every command were reached exactly (the paper's action projection constrains these);
+    # debug_frame(size, planned (T, S, F) | None, executed (M, S, F)) -> (size, size, 3) uint8: the state as
+    #     people see it, constraints drawn even where the policy never sees them (figures and videos).
 
 
 @dataclass(frozen=True)
