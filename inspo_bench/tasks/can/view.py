@@ -12,7 +12,7 @@ from inspo_bench.tasks.can.sim import OBSTACLE_GROUP
 CAMERA = "frontview"
 PATH_RGBA = np.array([0.45, 0.45, 0.45, 1.0], dtype=np.float32)
 PLAN_RGBA = np.array([0.15, 0.35, 0.95, 1.0], dtype=np.float32)
-DOT_RADIUS = 0.008  # m
+DOT_RADIUS = 0.012  # m
 
 
 class CanView:
