@@ -102,8 +102,8 @@ def test_sigkill_then_rerun_gives_each_planned_episode_once(tmp_path: Path, work
 def test_nan_gradient_step_moves_nothing() -> None:
     x = torch.zeros(2, 3, requires_grad=True)
     total = (x * torch.tensor([1.0, float("nan"), 2.0])).sum(-1)
-    stepped = InspoSteerer(np=2).descend(x, total)
-    assert torch.isfinite(stepped).all() and stepped[0, 1] == 0
+    stepped, held = InspoSteerer(np=2).descend(x, total)
+    assert torch.isfinite(stepped).all() and stepped[0, 1] == 0 and held == 0
 
 
 def test_a_nan_policy_run_records_failed_rows_that_show_reports(cli) -> None:

@@ -18,14 +18,24 @@ import pytest
 from PIL import Image
 
 from inspo_bench import replay as replay_module
+from inspo_bench.cli import main
 
 SMOKE_RUNS = (("--steerer", "none"), ("--steerer", "inspo", "--np", "4", "--kmax", "3"))
 
 
-@pytest.fixture
-def smoke_db(cli, isolated: Path) -> Path:
+@pytest.fixture(scope="module")
+def smoke_runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Runs 1 (unsteered) and 2 (INSPO) on the smoke suite, played once for the whole module."""
+    path = tmp_path_factory.mktemp("smoke") / "smoke.db"
     for args in SMOKE_RUNS:
-        assert cli("run", "--suite", "smoke", *args)[0] == 0
+        assert main(["run", "--suite", "smoke", *args, "--db", f"sqlite:///{path}"]) == 0
+    return path
+
+
+@pytest.fixture
+def smoke_db(smoke_runs: Path, isolated: Path) -> Path:
+    """A copy of the smoke runs as this test's database (each test starts with an empty frame cache)."""
+    shutil.copy(smoke_runs, isolated / "test.db")
     return isolated / "test.db"
 
 

@@ -3,6 +3,7 @@ camera draws), the end effector's executed path (grey) and the current plan's pr
 
 from __future__ import annotations
 
+import atexit
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,7 @@ class CanView:
 
     def __init__(self) -> None:
         self.renderers: dict[int, Any] = {}
+        atexit.register(self.close)  # before EGL itself is torn down, which would make MuJoCo's __del__ fail
 
     def frame(self, env: Any, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
         import mujoco
