@@ -23,12 +23,19 @@ def score_ci(row: pd.Series) -> float:
 def tradeoff(frame: pd.DataFrame, title: str, score_label: str, path: Path) -> Path:
     """Score (95% CI) against median planning time per control step, one point per table row."""
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
-    for method, rows in frame.groupby("method", sort=False):
+    colours: dict[str, str] = {}
+    for (method, variant), rows in frame.groupby(["method", "variant"], sort=False):
+        # rows told apart by a parameter outside the Param. column, away from its default (e.g. a reference
+        # run): hollow markers in the method's colour
+        colour = colours.setdefault(method, f"C{len(colours)}")
+        hollow = bool(variant) and not bool(rows["variant_default"].all())
         ax.errorbar(rows["time_median"], rows["score"], yerr=rows.apply(score_ci, axis=1), fmt="o", capsize=3,
-                    label=method)
+                    color=colour, mfc="none" if hollow else colour,
+                    label=f"{method} ({variant})" if variant else method)
         for _, r in rows.iterrows():
-            if r["param"] != "--":
-                ax.annotate(r["param"], (r["time_median"], r["score"]), textcoords="offset points", xytext=(5, 4),
+            text = r["param"].removesuffix(", " + variant) if variant else r["param"]
+            if text not in ("--", variant):
+                ax.annotate(text, (r["time_median"], r["score"]), textcoords="offset points", xytext=(5, 4),
                             fontsize=7)
     ax.set_xscale("log")
     ax.set_xlabel("planning time per control step, median [s] (log)")

@@ -167,6 +167,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
             "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
             "_order": getattr(steerer_info(run["steerer"]), "order", 9),
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
+            "variant": "", "variant_default": True,
             "n": n, "failed": int(eps["run_id"].isin(ids).sum()) - n,
             "score": float(group["score"].mean()), "score_sd": float(group["score"].std(ddof=1)) if n > 1 else 0.0,
             "params": {**getattr(steerer_info(run["steerer"]), "introduced", {}), **run["params"]},
@@ -193,7 +194,9 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
     for _, group in frame.groupby(keys, dropna=False):
         if len(group) < 2:
             continue
-        introduced = getattr(steerer_info(group["steerer"].iloc[0]), "introduced", {})
+        found = steerer_info(group["steerer"].iloc[0])
+        introduced = getattr(found, "introduced", {})
+        defaults = {f.name: f.default for f in declared(found.Config)} if hasattr(found, "Config") else {}
         params = {i: {**introduced, **p} for i, p in group["_params"].items()}
         differing = sorted({k for p in params.values() for k in p
                             if len({repr(q.get(k)) for q in params.values()}) > 1})
@@ -202,6 +205,8 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
         for i, p in params.items():
             extra = ", ".join(f"{k}={p.get(k):g}" if isinstance(p.get(k), float) else f"{k}={p.get(k)}"
                               for k in differing)
+            frame.at[i, "variant"] = extra
+            frame.at[i, "variant_default"] = all(p.get(k) == defaults.get(k) for k in differing)
             frame.at[i, "param"] = extra if frame.at[i, "param"] == "--" else f"{frame.at[i, 'param']}, {extra}"
     return frame
 

@@ -21,13 +21,14 @@ class CanView:
 
     def __init__(self) -> None:
         self.renderers: dict[int, Any] = {}
-        atexit.register(self.close)  # before EGL itself is torn down, which would make MuJoCo's __del__ fail
 
     def frame(self, env: Any, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
         import mujoco
 
         model, data = env.sim.model._model, env.sim.data._data
         if size not in self.renderers:
+            if not self.renderers:  # after MuJoCo's EGL exit hook, so that this one runs before it
+                atexit.register(self.close)
             self.renderers[size] = mujoco.Renderer(model, size, size)
         renderer = self.renderers[size]
         option = mujoco.MjvOption()
