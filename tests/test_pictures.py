@@ -126,7 +126,8 @@ def test_report_is_one_page_that_a_browser_shows(cli, smoke_db: Path, isolated: 
     code, _, err = cli("report", "--scene", "1", "--size", "64", "--frames", "3", "--out", "site/report.html")
     assert code == 0, err
     page = (isolated / "site/report.html").read_text()
-    assert page.count("<table>") == 2  # the smoke table and the provenance
+    assert page.count("<table>") == 3  # the smoke table, INSPO paired against the unsteered run, provenance
+    assert "Paired on the shared scenes" in page
     images = re.findall(r"<img alt='([^']+)' src='data:image/png;base64,", page)
     assert "trajectory strip" in images and "smoke_frozen_tradeoff" in images
     videos = re.findall(r"<a href='(videos/[^']+\.mp4)'>", page)

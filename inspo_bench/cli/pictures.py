@@ -177,6 +177,7 @@ def report(
         if runs:
             section.strip = _strip(engine, runs, scene, frames, size)
             section.strip_caption = f"Scene {scene}, one row per method"
+            section.paired = gallery.paired_rows(engine, runs)
             inspo = [r for r in runs if r.steerer == "inspo"][:1]
             if videos and inspo:
                 path = folder / "videos" / f"{name}_{scene_set.replace(' ', '')}_run{inspo[0].id}_scene{scene}.mp4"

@@ -96,3 +96,25 @@ def video(engine: Any, run: db.Run, scene: int, path: Path, every: int, size: in
                                 border_colour(outcome, step)))
     write_video(frames, path, fps)
     return replayed
+
+
+def paired_rows(engine: Any, runs: Sequence[db.Run]) -> tuple[list[str], list[list[str]]] | None:
+    """`compare` of the INSPO run among `runs` against each of the others: successes both / only INSPO /
+    only the other with McNemar's exact p, the paired score difference with its bootstrap 95% CI."""
+    from inspo_bench.report.compare import compare_runs
+
+    inspo = [r for r in runs if r.steerer == "inspo"][:1]
+    if not inspo:
+        return None
+    header = ["against", "scenes", "success both", "only INSPO", "only other", "McNemar p",
+              "violated only INSPO", "only other", "McNemar p", "score diff (95% CI)"]
+    body = []
+    for other in (r for r in runs if r.id != inspo[0].id):
+        c = compare_runs(engine, inspo[0].id, other.id)
+        lo, hi = c.diff_ci
+        body.append([run_label(other).replace("\n", ", ") + f" (run {other.id})", str(c.scenes),
+                     str(c.success.both), str(c.success.only_a), str(c.success.only_b), f"{c.success.p_value:.3g}",
+                     str(c.violated.only_a), str(c.violated.only_b), f"{c.violated.p_value:.3g}",
+                     f"{c.diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"])
+    return header, body
+

@@ -39,6 +39,7 @@ class SuiteSection:
     strip: Image.Image | None = None
     strip_caption: str = ""
     videos: list[tuple[str, str]] = field(default_factory=list)  # (label, path relative to the page)
+    paired: tuple[list[str], list[list[str]]] | None = None  # INSPO against each other method shown
 
 
 def png_data(image: Image.Image | Path) -> str:
@@ -81,6 +82,9 @@ def page(title: str, sections: Sequence[SuiteSection], provenance: tuple[list[st
         if s.strip is not None:
             parts.append(f"<h3>{html.escape(s.strip_caption)}</h3>"
                          f"<img alt='trajectory strip' src='{png_data(s.strip)}'>")
+        if s.paired is not None:
+            parts.append("<h3>Paired on the shared scenes: INSPO against each method</h3>")
+            parts.append(table_html(*s.paired))
         if s.videos:
             links = ", ".join(f"<a href='{html.escape(path)}'>{html.escape(label)}</a>" for label, path in s.videos)
             parts.append(f"<p>Videos: {links}</p>")
