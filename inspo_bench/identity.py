@@ -10,21 +10,18 @@ database adopts the run when the rewritten config hashes to the run being asked 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from inspo_bench import registry
-
-if TYPE_CHECKING:
-    from inspo_bench.worker import Worker
 
 Upgrade = Callable[[dict[str, Any]], dict[str, Any] | None]
 
 
-def stored_upgrade(worker: Worker) -> Upgrade:
-    """For this worker's steerer: a stored config -> today's form (None: it cannot be this steerer's run)."""
-    version = getattr(worker.steerer, "version", 1)
-    introduced = getattr(worker.steerer, "introduced", {})
-    current = set(worker.steerer.params())
+def stored_upgrade(steerer: Any) -> Upgrade:
+    """For this steerer: a stored config -> today's form (None: it cannot be this steerer's run)."""
+    version = getattr(steerer, "version", 1)
+    introduced = getattr(steerer, "introduced", {})
+    current = set(steerer.params())
 
     def upgrade(old: dict[str, Any]) -> dict[str, Any] | None:
         if old.get("steerer_version", 1) != version:

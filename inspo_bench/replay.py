@@ -9,6 +9,7 @@ a second figure or report of the same episodes renders nothing.
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 from collections.abc import Callable, Iterable
@@ -18,20 +19,22 @@ from typing import Any
 
 import numpy as np
 import torch
-from PIL import Image
+from PIL import Image, UnidentifiedImageError
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from inspo_bench import db
+from inspo_bench import db, registry
 from inspo_bench.episode import EpisodeResult
 from inspo_bench.errors import UserError
 from inspo_bench.identity import stored_upgrade
 from inspo_bench.provenance import git_rev, host
 from inspo_bench.scenestore import suite_scenes
-from inspo_bench.spec import Scene
+from inspo_bench.spec import Scene, load_suite
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.tasks.base import StepOutcome
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker
+from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, make_steerer
+
+VIEW_VERSION = 1  # bump when a task's debug view changes, so cached frames are drawn again
 
 
 def frame_cache() -> Path:
@@ -76,7 +79,7 @@ class FrameRecorder:
     def planned(self, ctx: PlanContext, plan: Plan) -> None:
         with torch.no_grad():
             self.planned_points = ctx.predict(torch.as_tensor(plan.actions, dtype=torch.float32)[None])[0].numpy()
-        if not self.executed and self.wanted(0):
+        if 0 not in self.frames and not self.executed and self.wanted(0):
             self._render(0)
 
     def stepped(self, env_step: int, outcome: StepOutcome) -> None:
@@ -108,14 +111,24 @@ def load_run(engine: Any, run_id: int) -> tuple[db.Run, dict[int, db.Episode]]:
     return run, episodes
 
 
+def replayable(run: db.Run) -> bool:
+    """Whether today's steerer can stand for the run's (same version; parameters added since are known)."""
+    try:
+        steerer = make_steerer(run.steerer, load_suite(run.suite), {})
+    except UserError:
+        return False
+    return stored_upgrade(steerer)(run.config) is not None
+
+
 def recipe_of(run: db.Run) -> Recipe:
     """The run's recipe; parameters added since it was stored get the values it planned with."""
-    recipe = Recipe(run.suite, run.steerer, {}, run.policy, run.nominal, run.nfe if (run.nfe or 1) > 1 else None)
-    probe = Worker(recipe)
-    upgraded = stored_upgrade(probe)(run.config)
+    steerer = make_steerer(run.steerer, load_suite(run.suite), {})
+    upgraded = stored_upgrade(steerer)(run.config)
     if upgraded is None:
         raise UserError(f"run {run.id} was made by another version of steerer '{run.steerer}': it cannot be replayed")
-    return Recipe(run.suite, run.steerer, upgraded["params"], run.policy, run.nominal, recipe.nfe)
+    takes_nfe = "nfe" in inspect.signature(registry.policy_factory(run.policy)).parameters
+    return Recipe(run.suite, run.steerer, upgraded["params"], run.policy, run.nominal,
+                  run.nfe if takes_nfe else None)
 
 
 def _worker_for(run: db.Run) -> Worker:
@@ -126,13 +139,15 @@ def _worker_for(run: db.Run) -> Worker:
     if run.checkpoint_sha256 and worker.policy.digest != run.checkpoint_sha256:
         raise UserError(f"run {run.id} used checkpoint {run.checkpoint_sha256[:12]}..., the policy '{run.policy}' "
                         f"here is {str(worker.policy.digest)[:12]}...: that checkpoint is missing, no replay")
+    if run.nfe is not None and worker.policy.nfe != run.nfe:
+        raise UserError(f"run {run.id} sampled with {run.nfe} steps, the policy here with {worker.policy.nfe}")
     if worker.suite.semantic() != run.config.get("suite"):
         raise UserError(f"run {run.id}: suite '{run.suite}' has changed since the run; it cannot be replayed")
     return worker
 
 
 def scene_of(worker: Worker, run: db.Run, scene_index: int) -> Scene:
-    n = max(scene_index + 1, worker.suite.n_scenes) if run.scene_seed is not None else None
+    n = scene_index + 1 if run.scene_seed is not None else None  # generated scenes depend on (seed, index) only
     scenes, scene_set = suite_scenes(worker.suite, n, run.scene_seed)
     if scene_set != run.config.get("scenes") or not 0 <= scene_index < len(scenes):
         raise UserError(f"scene {scene_index} is not in run {run.id}'s scene set")
@@ -153,13 +168,14 @@ def replay(engine: Any, run_id: int, scene_index: int, size: int, steps: Iterabl
         raise UserError(f"run {run_id} has no finished episode for scene {scene_index} "
                         f"(its scenes: {_ranges(sorted(episodes))})")
     wanted_steps = set(steps or ()) | set(evenly_spaced(episode.steps or 0, count) if count else ())
-    folder = frame_cache() / run.config_hash[:16] / f"scene{scene_index}" / f"px{size}"
-    cached = _read_cache(folder)
+    folder = frame_cache() / f"v{VIEW_VERSION}" / run.config_hash[:16] / f"scene{scene_index}" / f"px{size}"
+    cached = _read_cache(folder, _stored(episode))
     if cached is not None:
-        outcome, frames = cached
+        outcome, files = cached
         want = wanted_steps | _extra_steps(outcome) | (set(range(0, outcome.steps + 1, every)) if every else set())
-        if all(step in frames for step in want if step <= outcome.steps):
-            return Replay(run, scene_index, outcome, {s: _load_frame(frames[s]) for s in sorted(want) if s in frames})
+        frames = _load_frames(files, {s for s in want if s <= outcome.steps})
+        if frames is not None:
+            return Replay(run, scene_index, outcome, frames)
     worker = _worker_for(run)
     if not hasattr(worker.task, "debug_frame"):
         raise UserError(f"task '{worker.suite.task}' has no debug view (Task.debug_frame): it cannot be pictured")
@@ -176,7 +192,7 @@ def replay(engine: Any, run_id: int, scene_index: int, size: int, steps: Iterabl
         torch.set_num_threads(threads)
     _check_reproduced(run, episode, result)
     recorder.outcome.steps = result.steps
-    _write_cache(folder, recorder.outcome, recorder.frames)
+    _write_cache(folder, recorder.outcome, recorder.frames, _stored(episode))
     return Replay(run, scene_index, recorder.outcome, recorder.frames)
 
 
@@ -188,7 +204,7 @@ def _check_reproduced(run: db.Run, episode: db.Episode, result: EpisodeResult) -
     if result.status != "done":
         raise UserError(f"replay of run {run.id} scene {episode.scene_index} failed: "
                         f"{(result.error or '').splitlines()[0]}")
-    stored = (round(episode.task_score or 0.0, 6), episode.violation_steps, episode.steps)
+    stored = tuple(_stored(episode)[:3])
     replayed = (round(result.task_score, 6), result.violation_steps, result.steps)
     if stored != replayed:
         where = f"on {run.host}, this is {host()}" if run.host != host() else \
@@ -198,24 +214,50 @@ def _check_reproduced(run: db.Run, episode: db.Episode, result: EpisodeResult) -
                         f"{where})")
 
 
-def _read_cache(folder: Path) -> tuple[Outcome, dict[int, Path]] | None:
+def _stored(episode: db.Episode) -> list[Any]:
+    """What a cached replay must match: the stored task score, violating steps, length and seed."""
+    return [round(episode.task_score or 0.0, 6), episode.violation_steps, episode.steps, episode.seed]
+
+
+def _read_cache(folder: Path, stored: list[Any]) -> tuple[Outcome, dict[int, Path]] | None:
+    """The cached outcome and frame files, if they were made from an episode that matches `stored`."""
     try:
-        outcome = Outcome(**json.loads((folder / "outcome.json").read_text()))
+        data = json.loads((folder / "outcome.json").read_text())
+        if data.pop("stored", None) != stored:
+            return None
+        outcome = Outcome(**data)
     except (OSError, ValueError, TypeError):
         return None
     return outcome, {int(p.stem): p for p in folder.glob("*.png") if p.stem.isdigit()}
 
 
-def _write_cache(folder: Path, outcome: Outcome, frames: dict[int, np.ndarray]) -> None:
+def _load_frames(files: dict[int, Path], steps: set[int]) -> dict[int, np.ndarray] | None:
+    """Every wanted frame from the cache, or None (a missing or unreadable file: simulate again)."""
+    if not steps <= set(files):
+        return None
+    try:
+        frames = {}
+        for step in sorted(steps):
+            with Image.open(files[step]) as image:
+                frames[step] = np.asarray(image.convert("RGB"))
+        return frames
+    except (OSError, UnidentifiedImageError):
+        return None
+
+
+def _write_cache(folder: Path, outcome: Outcome, frames: dict[int, np.ndarray], stored: list[Any]) -> None:
+    """Each file written whole or not at all (a temporary file, then renamed), the outcome last."""
     folder.mkdir(parents=True, exist_ok=True)
     for step, frame in frames.items():
-        Image.fromarray(frame).save(folder / f"{step}.png")
-    (folder / "outcome.json").write_text(json.dumps(asdict(outcome)))
+        _atomic(folder / f"{step}.png", lambda path, frame=frame: Image.fromarray(frame).save(path, format="PNG"))
+    text = json.dumps({**asdict(outcome), "stored": stored})
+    _atomic(folder / "outcome.json", lambda path: path.write_text(text))
 
 
-def _load_frame(path: Path) -> np.ndarray:
-    with Image.open(path) as image:
-        return np.asarray(image.convert("RGB"))
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    write(temporary)
+    os.replace(temporary, path)
 
 
 def _ranges(indices: list[int]) -> str:

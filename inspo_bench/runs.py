@@ -77,7 +77,7 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
     engine = db.open_db(url)
     try:
         run = db.get_or_create_run(engine, config_hash(config), _run_fields(worker, config, scene_seed),
-                                   stored_upgrade(worker))
+                                   stored_upgrade(worker.steerer))
         done = db.finished_scenes(engine, run.id)
     except SQLAlchemyError as exc:
         raise db.db_error(exc, url) from None

@@ -84,10 +84,21 @@ def test_a_replay_that_does_not_reproduce_the_stored_episode_is_an_error(cli, sm
     (("figure", "--suite", "can", "--runs", "1"), "is a run of suite 'smoke'"),
     (("figure", "--suite", "smoke", "--runs", "1,x"), "--runs must be run ids"),
     (("video", "2", "--format", "avi"), "--format must be mp4 or gif"),
+    (("video", "2", "--format", "gif", "--out", "clip.mp4"), "must end in .gif"),
+    (("figure", "--suite", "smoke", "--out", "strip.jpg"), "must end in .png"),
 ])
 def test_bad_picture_requests_are_one_line(cli, smoke_db: Path, args: tuple[str, ...], message: str) -> None:
     code, _, err = cli(*args)
     assert code == 2 and message in err and _one_error_line(err), err
+
+
+def test_cached_frames_of_an_episode_that_no_longer_matches_its_row_are_not_used(cli, smoke_db: Path) -> None:
+    args = ("figure", "--suite", "smoke", "--runs", "2", "--scene", "0", "--size", "64")
+    assert cli(*args)[0] == 0  # cached now
+    with sqlite3.connect(smoke_db) as db:  # another database's row under the same configuration
+        db.execute("update episodes set task_score = task_score + 1 where run_id = 2 and scene_index = 0")
+    code, _, err = cli(*args)
+    assert code == 2 and "did not reproduce the stored episode" in err
 
 
 def test_a_run_whose_checkpoint_is_missing_cannot_be_replayed(cli, smoke_db: Path) -> None:

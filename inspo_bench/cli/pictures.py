@@ -19,8 +19,15 @@ SizeOption = Annotated[int, typer.Option("--size", help="Frame size in pixels.",
 
 
 def _check_scene(scene: int, n_scenes: int | None) -> None:
-    if scene < 0 or (n_scenes is not None and scene >= n_scenes):
-        raise UserError(f"--scene {scene} is outside the scene set (0..{(n_scenes or 1) - 1})")
+    if scene < 0:
+        raise UserError(f"--scene must be >= 0, got {scene}")
+    if n_scenes is not None and scene >= n_scenes:
+        raise UserError(f"--scene {scene} is outside the scene set's first {n_scenes} scenes (0..{n_scenes - 1})")
+
+
+def _check_suffix(path: Path, allowed: tuple[str, ...], flag: str) -> None:
+    if path.suffix.lower() not in allowed:
+        raise UserError(f"{flag} {path} must end in {' or '.join(allowed)}")
 
 
 def _run_ids(raw: str | None) -> list[int] | None:
@@ -61,8 +68,11 @@ def figure(
         raise UserError("figure needs --suite (or --runs)")
     chosen = gallery.runs_by_id(engine, ids, suite) if ids else gallery.method_runs(engine, str(suite), scene_seed,
                                                                                      scene)
+    gallery.same_scene_set(chosen)
+    where = "" if chosen[0].scene_seed is None else f"_seed{chosen[0].scene_seed}"
+    path = out_path or Path("results/figures") / f"{chosen[0].suite}{where}_scene{scene}.png"
+    _check_suffix(path, (".png",), "--out")
     image = _strip(engine, chosen, scene, frames, size)
-    path = out_path or Path("results/figures") / f"{chosen[0].suite}_scene{scene}.png"
     path.parent.mkdir(parents=True, exist_ok=True)
     image.save(path)
     out.print(f"wrote {path} ({len(chosen)} runs: {', '.join(str(r.id) for r in chosen)})", highlight=False)
@@ -101,6 +111,7 @@ def video(
     engine = db.open_db(db_url)
     (run,) = gallery.runs_by_id(engine, [run_id], None)
     path = out_path or Path("results/videos") / f"run{run_id}_scene{scene}.{fmt}"
+    _check_suffix(path, (f".{fmt}",), "--out")
     with progress_bar() as bar:
         task = bar.add_task(f"run {run_id} scene {scene}", total=1, info="replaying")
         replayed = gallery.video(engine, run, scene, path, every, size, fps)
@@ -138,6 +149,25 @@ def _rows(frame: Any, scene_seed: int | None) -> Any:
     return frame
 
 
+def _pictures(engine: Any, section: Any, name: str, scene_set: str, seed: int | None, scene: int, frames: int,
+              size: int, videos: bool, folder: Path) -> None:
+    """A report section's strip, INSPO's paired comparisons and its video."""
+    from inspo_bench.report import gallery
+
+    runs = gallery.method_runs(engine, name, seed, scene)
+    section.strip = _strip(engine, runs, scene, frames, size)
+    section.strip_caption = f"Scene {scene}, one row per method"
+    section.paired = gallery.paired_rows(engine, runs)
+    inspo = [r for r in runs if r.steerer == "inspo"][:1]
+    if videos and inspo:
+        path = folder / "videos" / f"{name}_{scene_set.replace(' ', '')}_run{inspo[0].id}_scene{scene}.mp4"
+        with progress_bar() as bar:
+            task = bar.add_task(f"video run {inspo[0].id}", total=1, info="")
+            gallery.video(engine, inspo[0], scene, path, 2, 256, 10)
+            bar.update(task, completed=1)
+        section.videos.append((f"INSPO, run {inspo[0].id}, scene {scene}", str(path.relative_to(folder))))
+
+
 @app.command()
 def report(
     suite: Annotated[str | None, typer.Option("--suite", help="Suites, comma-separated (default: all).")] = None,
@@ -158,7 +188,7 @@ def report(
     engine = db.open_db(db_url)
     frame = _rows(summary_frame(engine), scene_seed)
     if suite:
-        frame = frame[frame["suite"].isin(suite.split(","))]
+        frame = frame[frame["suite"].isin([s.strip() for s in suite.split(",")])]
         if frame.empty:
             raise UserError(f"no finished runs of suite(s) {suite}")
     folder = out_path.parent
@@ -169,23 +199,10 @@ def report(
                                     *display_rows(group, label, ("planner",)))
         section.plots = suite_plots(group, f"{name}, {scene_set}", label, folder / "report_files")
         seed = None if scene_set == "frozen" else int(scene_set.split()[-1])
-        try:
-            runs = gallery.method_runs(engine, name, seed, scene)
+        try:  # a suite whose runs cannot be pictured still gets its table and plots
+            _pictures(engine, section, name, scene_set, seed, scene, frames, size, videos, folder)
         except UserError as exc:
-            out.print(f"{name}, {scene_set}: no strip ({exc})", highlight=False)
-            runs = []
-        if runs:
-            section.strip = _strip(engine, runs, scene, frames, size)
-            section.strip_caption = f"Scene {scene}, one row per method"
-            section.paired = gallery.paired_rows(engine, runs)
-            inspo = [r for r in runs if r.steerer == "inspo"][:1]
-            if videos and inspo:
-                path = folder / "videos" / f"{name}_{scene_set.replace(' ', '')}_run{inspo[0].id}_scene{scene}.mp4"
-                with progress_bar() as bar:
-                    task = bar.add_task(f"video run {inspo[0].id}", total=1, info="")
-                    gallery.video(engine, inspo[0], scene, path, 2, 256, 10)
-                    bar.update(task, completed=1)
-                section.videos.append((f"INSPO, run {inspo[0].id}, scene {scene}", str(path.relative_to(folder))))
+            out.print(f"{name}, {scene_set}: no strip or video ({exc})", highlight=False)
         sections.append(section)
     listed = gallery.runs_by_id(engine, sorted(frame["run_id"].astype(int)), None)
     provenance = html.provenance_rows(listed, {r.id: gallery.run_label(r).replace("\n", ", ") for r in listed})

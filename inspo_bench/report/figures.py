@@ -60,6 +60,7 @@ def strip(rows: Sequence[StripRow], count: int, title: str) -> Image.Image:
     size = next(iter(rows[0].replay.frames.values())).shape[0]
     cell = size + 2 * BORDER
     width = LABEL_WIDTH + cell * max(len(steps) for steps in per_row)
+    width = max(width, int(ImageDraw.Draw(Image.new("RGB", (1, 1))).textlength(title, font=font)) + 16)
     height = 30 + len(rows) * (cell + CAPTION_HEIGHT)
     canvas = Image.new("RGB", (width, height), WHITE)
     draw = ImageDraw.Draw(canvas)

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from inspo_bench import db
 from inspo_bench.errors import UserError
-from inspo_bench.replay import Replay, replay
+from inspo_bench.replay import Replay, replay, replayable
 from inspo_bench.report.figures import StripRow, border_colour, captioned, strip, write_video
 from inspo_bench.report.tables import method_label, param_label, steerer_info
 from inspo_bench.spec import load_suite
@@ -28,8 +28,9 @@ def run_label(run: db.Run) -> str:
 
 
 def method_runs(engine: Any, suite: str, scene_seed: int | None, scene: int) -> list[db.Run]:
-    """One run per method (steerer and policy) of the suite's scene set that played `scene`: the run at the
-    suite's default parameters where there is one, else the most recent; in the table's row order."""
+    """One run per method (steerer and policy) of the suite's scene set that played `scene` and can be
+    replayed (today's steerer version): the newest at the suite's default parameters where there is one,
+    else the newest; in the table's row order."""
     with Session(engine) as session:
         query = select(db.Run).where(db.Run.suite == suite, db.Run.nominal.is_(False))
         query = query.where(db.Run.scene_seed.is_(None) if scene_seed is None else db.Run.scene_seed == scene_seed)
@@ -39,9 +40,9 @@ def method_runs(engine: Any, suite: str, scene_seed: int | None, scene: int) -> 
         session.expunge_all()
     spec = load_suite(suite)
     chosen: dict[tuple[str, str], db.Run] = {}
-    for run in (r for r in runs if r.id in played):
+    for run in (r for r in runs if r.id in played and replayable(r)):  # oldest first: newer ones replace
         key = (run.steerer, run.policy)
-        if key not in chosen or not _at_defaults(chosen[key], spec):
+        if key not in chosen or _at_defaults(run, spec) or not _at_defaults(chosen[key], spec):
             chosen[key] = run
     if not chosen:
         where = "its frozen scenes" if scene_seed is None else f"scene seed {scene_seed}"
@@ -67,6 +68,15 @@ def runs_by_id(engine: Any, run_ids: Sequence[int], suite: str | None) -> list[d
         if suite and run.suite != suite:
             raise UserError(f"run {run_id} is a run of suite '{run.suite}', not '{suite}'")
     return [r for r in runs if r is not None]
+
+
+def same_scene_set(runs: Sequence[db.Run]) -> None:
+    """A strip compares runs on one scene: they must share the suite and the scene set."""
+    first = runs[0]
+    for run in runs[1:]:
+        if (run.suite, run.scene_seed) != (first.suite, first.scene_seed):
+            raise UserError(f"runs {first.id} and {run.id} are on different suites or scene sets: one strip "
+                            f"shows one scene")
 
 
 def figure(engine: Any, runs: Sequence[db.Run], scene: int, count: int, size: int,

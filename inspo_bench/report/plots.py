@@ -61,7 +61,7 @@ def sweep(frame: pd.DataFrame, steerer: str, key: str, xlabel: str, title: str, 
         score_ax.errorbar(group["x"], group["score"], yerr=group.apply(score_ci, axis=1), fmt="o-", capsize=3,
                           label=label or None)
     for ax, ylabel in ((cr_ax, "CR [%]"), (score_ax, score_label)):
-        ax.set_xscale("log" if rows["x"].max() / max(rows["x"].min(), 1e-12) > 20 else "linear")
+        ax.set_xscale("log" if rows["x"].min() > 0 and rows["x"].max() / rows["x"].min() > 20 else "linear")
         ax.set_xlabel(xlabel)
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)

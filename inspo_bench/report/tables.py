@@ -186,6 +186,17 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
         columns=["_order", "_param_key", "_params"])
 
 
+def _suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
+    """The steerer's parameters when the suite's command line names none (the suite file's settings win)."""
+    from inspo_bench.spec import load_suite
+    from inspo_bench.worker import make_steerer
+
+    try:
+        return make_steerer(steerer, load_suite(suite), {}).params()
+    except UserError:
+        return {}
+
+
 def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
     """Rows that would read the same get the parameters that tell them apart in Param. (e.g. `max_radius=0`).
 
@@ -196,7 +207,7 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
             continue
         found = steerer_info(group["steerer"].iloc[0])
         introduced = getattr(found, "introduced", {})
-        defaults = {f.name: f.default for f in declared(found.Config)} if hasattr(found, "Config") else {}
+        defaults = _suite_defaults(group["steerer"].iloc[0], group["suite"].iloc[0])
         params = {i: {**introduced, **p} for i, p in group["_params"].items()}
         differing = sorted({k for p in params.values() for k in p
                             if len({repr(q.get(k)) for q in params.values()}) > 1})

@@ -27,11 +27,15 @@ class CanView:
 
         model, data = env.sim.model._model, env.sim.data._data
         if size not in self.renderers:
-            if not self.renderers:  # after MuJoCo's EGL exit hook, so that this one runs before it
-                atexit.register(self.close)
+            model.vis.global_.offwidth = max(model.vis.global_.offwidth, size)  # the offscreen buffer's size
+            model.vis.global_.offheight = max(model.vis.global_.offheight, size)
+            first = not self.renderers
             self.renderers[size] = mujoco.Renderer(model, size, size)
+            if first:  # after MuJoCo's own EGL exit hook (made with the first renderer), so this one runs first
+                atexit.register(self.close)
         renderer = self.renderers[size]
         option = mujoco.MjvOption()
+        option.geomgroup[0] = 0  # robosuite's collision geoms, as its own renderer hides them
         option.geomgroup[OBSTACLE_GROUP] = 1
         renderer.update_scene(data, camera=CAMERA, scene_option=option)
         for points, rgba in ((executed, PATH_RGBA), (planned, PLAN_RGBA)):
