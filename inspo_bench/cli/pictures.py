@@ -69,6 +69,8 @@ def figure(
     chosen = gallery.runs_by_id(engine, ids, suite) if ids else gallery.method_runs(engine, str(suite), scene_seed,
                                                                                      scene)
     gallery.same_scene_set(chosen)
+    if ids and scene_seed is not None and chosen[0].scene_seed != scene_seed:
+        raise UserError(f"run {chosen[0].id} is not on scene seed {scene_seed}")
     where = "" if chosen[0].scene_seed is None else f"_seed{chosen[0].scene_seed}"
     path = out_path or Path("results/figures") / f"{chosen[0].suite}{where}_scene{scene}.png"
     _check_suffix(path, (".png",), "--out")
