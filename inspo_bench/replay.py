@@ -3,8 +3,9 @@
 Nothing is taken from a finished run's memory: the run row names the suite, steerer, parameters, policy
 and checkpoint digest, the scene set gives the scene, and the episode is re-simulated with one torch
 thread exactly as `run` played it. A replay whose outcome (score, violating steps, length) differs from
-the stored row is an error, never a picture. Frames are cached on disk by run, scene, size and step, so
-a second figure or report of the same episodes renders nothing.
+the stored row is an error, never a picture. Frames are cached on disk by run configuration, scene, size
+and step with the stored outcome they were made from, so a second figure or report of the same episodes
+renders nothing.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import inspect
 import json
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,10 +48,16 @@ class Outcome:
 
     steps: int
     task_score: float
-    violated: bool
-    violation_steps: int
-    success_step: int | None = None
     violating_steps: list[int] = field(default_factory=list)
+    success_step: int | None = None
+
+    @property
+    def violated(self) -> bool:
+        return bool(self.violating_steps)
+
+    @property
+    def violation_steps(self) -> int:
+        return len(self.violating_steps)
 
     @property
     def first_violation(self) -> int | None:
@@ -59,22 +66,22 @@ class Outcome:
 
 @dataclass
 class Replay:
-    run: db.Run
-    scene_index: int
     outcome: Outcome
     frames: dict[int, np.ndarray]  # env step (0: before the first action) -> (size, size, 3) uint8
 
 
 class FrameRecorder:
-    """An episode observer that renders the task's debug view at the wanted env steps (and each violation's
-    first step), with the current plan's predicted path and the path executed so far."""
+    """An episode observer that renders the task's debug view at the wanted env steps (and at the first
+    violating step and at success), with the current plan's predicted path and the path executed so far;
+    it also notes the steps that violated and the step of success, which the episode's result does not."""
 
     def __init__(self, task: Any, size: int, wanted: Callable[[int], bool]) -> None:
         self.task, self.size, self.wanted = task, size, wanted
         self.frames: dict[int, np.ndarray] = {}
         self.executed: list[np.ndarray] = []
         self.planned_points: np.ndarray | None = None
-        self.outcome = Outcome(0, 0.0, False, 0)
+        self.violating_steps: list[int] = []
+        self.success_step: int | None = None
 
     def planned(self, ctx: PlanContext, plan: Plan) -> None:
         with torch.no_grad():
@@ -85,15 +92,12 @@ class FrameRecorder:
     def stepped(self, env_step: int, outcome: StepOutcome) -> None:
         if outcome.features is not None:
             self.executed.append(np.asarray(outcome.features))
-        o = self.outcome
-        o.steps, o.task_score = env_step, max(o.task_score, outcome.task_score)
         if outcome.violated:
-            o.violated, o.violation_steps = True, o.violation_steps + 1
-            o.violating_steps.append(env_step)
-        if outcome.success and o.success_step is None:
-            o.success_step = env_step
-        if self.wanted(env_step) or (outcome.violated and o.violation_steps == 1) or \
-                (outcome.success and o.success_step == env_step):
+            self.violating_steps.append(env_step)
+        first_success = outcome.success and self.success_step is None
+        if first_success:
+            self.success_step = env_step
+        if self.wanted(env_step) or first_success or self.violating_steps == [env_step]:
             self._render(env_step)
 
     def _render(self, env_step: int) -> None:
@@ -111,19 +115,22 @@ def load_run(engine: Any, run_id: int) -> tuple[db.Run, dict[int, db.Episode]]:
     return run, episodes
 
 
+def _upgraded(run: db.Run) -> dict[str, Any] | None:
+    """The run's stored config in today's form, or None where today's steerer cannot stand for it."""
+    return stored_upgrade(make_steerer(run.steerer, load_suite(run.suite), {}))(run.config)
+
+
 def replayable(run: db.Run) -> bool:
     """Whether today's steerer can stand for the run's (same version; parameters added since are known)."""
     try:
-        steerer = make_steerer(run.steerer, load_suite(run.suite), {})
+        return _upgraded(run) is not None
     except UserError:
         return False
-    return stored_upgrade(steerer)(run.config) is not None
 
 
 def recipe_of(run: db.Run) -> Recipe:
     """The run's recipe; parameters added since it was stored get the values it planned with."""
-    steerer = make_steerer(run.steerer, load_suite(run.suite), {})
-    upgraded = stored_upgrade(steerer)(run.config)
+    upgraded = _upgraded(run)
     if upgraded is None:
         raise UserError(f"run {run.id} was made by another version of steerer '{run.steerer}': it cannot be replayed")
     takes_nfe = "nfe" in inspect.signature(registry.policy_factory(run.policy)).parameters
@@ -158,16 +165,16 @@ def evenly_spaced(last_step: int, count: int) -> list[int]:
     return sorted({round(float(s)) for s in np.linspace(0, last_step, count)})
 
 
-def replay(engine: Any, run_id: int, scene_index: int, size: int, steps: Iterable[int] | None = None,
-           every: int | None = None, count: int | None = None) -> Replay:
-    """Frames of one stored episode from the cache or re-simulated: at `steps`, every `every` env steps, or
-    `count` evenly spaced ones; always also at the first violating step and at success."""
+def replay(engine: Any, run_id: int, scene_index: int, size: int, every: int | None = None,
+           count: int | None = None) -> Replay:
+    """Frames of one stored episode from the cache or re-simulated: every `every` env steps or `count` evenly
+    spaced ones; always also at the first violating step and at success."""
     run, episodes = load_run(engine, run_id)
     episode = episodes.get(scene_index)
     if episode is None or episode.status != "done":
         raise UserError(f"run {run_id} has no finished episode for scene {scene_index} "
                         f"(its scenes: {_ranges(sorted(episodes))})")
-    wanted_steps = set(steps or ()) | set(evenly_spaced(episode.steps or 0, count) if count else ())
+    wanted_steps = set(evenly_spaced(episode.steps or 0, count) if count else ())
     folder = frame_cache() / f"v{VIEW_VERSION}" / run.config_hash[:16] / f"scene{scene_index}" / f"px{size}"
     cached = _read_cache(folder, _stored(episode))
     if cached is not None:
@@ -175,7 +182,7 @@ def replay(engine: Any, run_id: int, scene_index: int, size: int, steps: Iterabl
         want = wanted_steps | _extra_steps(outcome) | (set(range(0, outcome.steps + 1, every)) if every else set())
         frames = _load_frames(files, {s for s in want if s <= outcome.steps})
         if frames is not None:
-            return Replay(run, scene_index, outcome, frames)
+            return Replay(outcome, frames)
     worker = _worker_for(run)
     if not hasattr(worker.task, "debug_frame"):
         raise UserError(f"task '{worker.suite.task}' has no debug view (Task.debug_frame): it cannot be pictured")
@@ -191,9 +198,9 @@ def replay(engine: Any, run_id: int, scene_index: int, size: int, steps: Iterabl
     finally:
         torch.set_num_threads(threads)
     _check_reproduced(run, episode, result)
-    recorder.outcome.steps = result.steps
-    _write_cache(folder, recorder.outcome, recorder.frames, _stored(episode))
-    return Replay(run, scene_index, recorder.outcome, recorder.frames)
+    outcome = Outcome(result.steps, result.task_score, recorder.violating_steps, recorder.success_step)
+    _write_cache(folder, outcome, recorder.frames, _stored(episode))
+    return Replay(outcome, recorder.frames)
 
 
 def _extra_steps(outcome: Outcome) -> set[int]:

@@ -15,6 +15,7 @@ SceneSeedOption = Annotated[int | None, typer.Option("--scene-seed", help="Runs 
                                                                           "(default: the frozen scenes).")]
 ScenesOption = Annotated[int | None, typer.Option("--scenes", help="The scene set's first N scenes (the scene "
                                                                    "must be among them).")]
+VIDEO_EVERY, VIDEO_SIZE, VIDEO_FPS = 2, 256, 10  # `video`'s defaults, and the report's videos
 SizeOption = Annotated[int, typer.Option("--size", help="Frame size in pixels.", min=32, max=1024)]
 
 
@@ -80,7 +81,7 @@ def figure(
     out.print(f"wrote {path} ({len(chosen)} runs: {', '.join(str(r.id) for r in chosen)})", highlight=False)
 
 
-def _strip(engine: Any, runs: list, scene: int, frames: int, size: int) -> Any:
+def _strip(engine: Any, runs: list[Any], scene: int, frames: int, size: int) -> Any:
     from inspo_bench.report import gallery
 
     with progress_bar() as bar:
@@ -96,9 +97,9 @@ def video(
     run_id: Annotated[int, typer.Argument(help="Run id (see `table --format csv` or `show`).")],
     scene: Annotated[int, typer.Option("--scene", help="Scene index within the run's scene set.")] = 0,
     fmt: Annotated[str, typer.Option("--format", help="mp4 | gif")] = "mp4",
-    every: Annotated[int, typer.Option("--every", help="A frame every N env steps.", min=1)] = 2,
-    fps: Annotated[int, typer.Option("--fps", help="Frames per second.", min=1, max=60)] = 10,
-    size: SizeOption = 256,
+    every: Annotated[int, typer.Option("--every", help="A frame every N env steps.", min=1)] = VIDEO_EVERY,
+    fps: Annotated[int, typer.Option("--fps", help="Frames per second.", min=1, max=60)] = VIDEO_FPS,
+    size: SizeOption = VIDEO_SIZE,
     out_path: Annotated[Path | None, typer.Option("--out", help="File to write (default "
                                                                 "results/videos/runN_sceneK.FORMAT).")] = None,
     db_url: DbOption = None,
@@ -165,7 +166,7 @@ def _pictures(engine: Any, section: Any, name: str, scene_set: str, seed: int | 
         path = folder / "videos" / f"{name}_{scene_set.replace(' ', '')}_run{inspo[0].id}_scene{scene}.mp4"
         with progress_bar() as bar:
             task = bar.add_task(f"video run {inspo[0].id}", total=1, info="")
-            gallery.video(engine, inspo[0], scene, path, 2, 256, 10)
+            gallery.video(engine, inspo[0], scene, path, VIDEO_EVERY, VIDEO_SIZE, VIDEO_FPS)
             bar.update(task, completed=1)
         section.videos.append((f"INSPO, run {inspo[0].id}, scene {scene}", str(path.relative_to(folder))))
 
@@ -182,6 +183,8 @@ def report(
     db_url: DbOption = None,
 ) -> None:
     """One self-contained HTML page: tables, plots, one strip and one video per suite, provenance."""
+    import pandas as pd
+
     from inspo_bench import db
     from inspo_bench.report import gallery, html
     from inspo_bench.report.plots import suite_plots
@@ -200,14 +203,15 @@ def report(
         section = html.SuiteSection(f"{name} ({group['obs'].iloc[0]}, {scene_set})",
                                     *display_rows(group, label, ("planner",)))
         section.plots = suite_plots(group, f"{name}, {scene_set}", label, folder / "report_files")
-        seed = None if scene_set == "frozen" else int(scene_set.split()[-1])
+        stored_seed = group["scene_seed"].iloc[0]
+        seed = None if pd.isna(stored_seed) else int(stored_seed)
         try:  # a suite whose runs cannot be pictured still gets its table and plots
             _pictures(engine, section, name, scene_set, seed, scene, frames, size, videos, folder)
         except UserError as exc:
             out.print(f"{name}, {scene_set}: no strip or video ({exc})", highlight=False)
         sections.append(section)
     listed = gallery.runs_by_id(engine, sorted(frame["run_id"].astype(int)), None)
-    provenance = html.provenance_rows(listed, {r.id: gallery.run_label(r).replace("\n", ", ") for r in listed})
+    provenance = html.provenance_rows(listed, {r.id: gallery.run_label(r, ", ") for r in listed})
     out_path.parent.mkdir(parents=True, exist_ok=True)
     out_path.write_text(html.page("inspo-bench report", sections, provenance, db.safe_url(db.resolve_url(db_url))))
     out.print(f"wrote {out_path}", highlight=False)

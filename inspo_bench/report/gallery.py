@@ -14,17 +14,16 @@ from inspo_bench import db
 from inspo_bench.errors import UserError
 from inspo_bench.replay import Replay, replay, replayable
 from inspo_bench.report.figures import StripRow, border_colour, captioned, strip, write_video
-from inspo_bench.report.tables import method_label, param_label, steerer_info
-from inspo_bench.spec import load_suite
-from inspo_bench.worker import make_steerer
+from inspo_bench.report.tables import method_label, param_label, steerer_info, suite_defaults
 
 Progress = Callable[[str], None]
 
 
-def run_label(run: db.Run) -> str:
+def run_label(run: db.Run, sep: str = "\n") -> str:
+    """Method (and NFE) with the run's parameters after `sep` (a strip row's two lines, or one)."""
     param = param_label(run.steerer, run.params)
     nfe = f", NFE {run.nfe}" if (run.nfe or 1) > 1 else ""
-    return method_label(run.steerer, run.policy) + nfe + ("" if param == "--" else f"\n{param}")
+    return method_label(run.steerer, run.policy) + nfe + ("" if param == "--" else f"{sep}{param}")
 
 
 def method_runs(engine: Any, suite: str, scene_seed: int | None, scene: int) -> list[db.Run]:
@@ -38,24 +37,20 @@ def method_runs(engine: Any, suite: str, scene_seed: int | None, scene: int) -> 
         played = {run_id for (run_id,) in session.execute(
             select(db.Episode.run_id).where(db.Episode.scene_index == scene, db.Episode.status == "done"))}
         session.expunge_all()
-    spec = load_suite(suite)
+    defaults = {steerer: suite_defaults(steerer, suite) for steerer in {r.steerer for r in runs}}
+
+    def at_defaults(run: db.Run) -> bool:
+        return bool(defaults[run.steerer]) and all(run.params.get(k) == v for k, v in defaults[run.steerer].items())
+
     chosen: dict[tuple[str, str], db.Run] = {}
     for run in (r for r in runs if r.id in played and replayable(r)):  # oldest first: newer ones replace
         key = (run.steerer, run.policy)
-        if key not in chosen or _at_defaults(run, spec) or not _at_defaults(chosen[key], spec):
+        if key not in chosen or at_defaults(run) or not at_defaults(chosen[key]):
             chosen[key] = run
     if not chosen:
         where = "its frozen scenes" if scene_seed is None else f"scene seed {scene_seed}"
         raise UserError(f"no run of suite '{suite}' ({where}) has played scene {scene}")
     return sorted(chosen.values(), key=lambda r: (getattr(steerer_info(r.steerer), "order", 9), r.policy, r.id))
-
-
-def _at_defaults(run: db.Run, spec: Any) -> bool:
-    try:
-        defaults = make_steerer(run.steerer, spec, {}).params()
-    except UserError:
-        return False
-    return all(run.params.get(k) == v for k, v in defaults.items())
 
 
 def runs_by_id(engine: Any, run_ids: Sequence[int], suite: str | None) -> list[db.Run]:
@@ -96,7 +91,7 @@ def figure(engine: Any, runs: Sequence[db.Run], scene: int, count: int, size: in
 def video(engine: Any, run: db.Run, scene: int, path: Path, every: int, size: int, fps: int) -> Replay:
     """One episode as MP4 or GIF, a frame every `every` env steps, captioned with method, step and outcome."""
     replayed = replay(engine, run.id, scene, size, every=every)
-    outcome, label = replayed.outcome, run_label(run).replace("\n", ", ")
+    outcome, label = replayed.outcome, run_label(run, ", ")
     frames = []
     for step in sorted(replayed.frames):
         hits = sum(1 for s in outcome.violating_steps if s <= step)
@@ -122,7 +117,7 @@ def paired_rows(engine: Any, runs: Sequence[db.Run]) -> tuple[list[str], list[li
     for other in (r for r in runs if r.id != inspo[0].id):
         c = compare_runs(engine, inspo[0].id, other.id)
         lo, hi = c.diff_ci
-        body.append([run_label(other).replace("\n", ", ") + f" (run {other.id})", str(c.scenes),
+        body.append([run_label(other, ", ") + f" (run {other.id})", str(c.scenes),
                      str(c.success.both), str(c.success.only_a), str(c.success.only_b), f"{c.success.p_value:.3g}",
                      str(c.violated.only_a), str(c.violated.only_b), f"{c.violated.p_value:.3g}",
                      f"{c.diff:+.1f} [{lo:+.1f}, {hi:+.1f}]"])

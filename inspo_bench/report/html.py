@@ -43,11 +43,14 @@ class SuiteSection:
 
 
 def png_data(image: Image.Image | Path) -> str:
+    """A data URL: a PNG file's own bytes, or the picture encoded as PNG."""
     if isinstance(image, Path):
-        image = Image.open(image)
-    buffer = io.BytesIO()
-    image.save(buffer, format="PNG", optimize=True)
-    return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode()
+        data = image.read_bytes()
+    else:
+        buffer = io.BytesIO()
+        image.save(buffer, format="PNG", optimize=True)
+        data = buffer.getvalue()
+    return "data:image/png;base64," + base64.b64encode(data).decode()
 
 
 def table_html(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:

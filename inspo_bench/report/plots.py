@@ -12,6 +12,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import pandas as pd
 
+from inspo_bench.report.tables import differing_keys, format_param
+
 Z95 = 1.96
 
 
@@ -48,13 +50,17 @@ def tradeoff(frame: pd.DataFrame, title: str, score_label: str, path: Path) -> P
 
 def sweep(frame: pd.DataFrame, steerer: str, key: str, xlabel: str, title: str, score_label: str,
           path: Path) -> Path | None:
-    """CR and score against one swept parameter of one steerer (a line per NFE); None if nothing swept."""
+    """CR and score against one swept parameter of one steerer (a line per NFE and per other parameter that
+    differs between its rows); None if nothing is swept."""
     rows = frame[frame["steerer"] == steerer].copy()
     rows["x"] = [p.get(key) for p in rows["params"]]
     rows = rows[rows["x"].notna()]
     if rows["x"].nunique() < 2:
         return None
-    rows["line"] = [_line_label(nfe, p, key, rows) for nfe, p in zip(rows["nfe"], rows["params"], strict=True)]
+    others = [k for k in differing_keys(list(rows["params"])) if k != key]
+    several_nfe = rows["nfe"].nunique() > 1
+    rows["line"] = [", ".join(([f"NFE {nfe}"] if several_nfe else []) + [format_param(k, p.get(k)) for k in others])
+                    for nfe, p in zip(rows["nfe"], rows["params"], strict=True)]
     fig, (cr_ax, score_ax) = plt.subplots(1, 2, figsize=(9, 3.6))
     for label, group in rows.sort_values("x").groupby("line", sort=False):
         cr_ax.plot(group["x"], group["cr"], "o-", label=label or None)
@@ -69,17 +75,6 @@ def sweep(frame: pd.DataFrame, steerer: str, key: str, xlabel: str, title: str, 
             ax.legend(fontsize=8)
     fig.suptitle(title)
     return _save(fig, path)
-
-
-def _line_label(nfe: int, params: dict, key: str, rows: pd.DataFrame) -> str:
-    """What tells this row's line apart: its NFE and the other parameters that differ between rows."""
-    others = {k for p in rows["params"] for k in p if k != key and len({repr(q.get(k)) for q in rows["params"]}) > 1}
-    parts = ([f"NFE {nfe}"] if rows["nfe"].nunique() > 1 else []) + [_value(k, params.get(k)) for k in sorted(others)]
-    return ", ".join(parts)
-
-
-def _value(key: str, value: object) -> str:
-    return f"{key}={value:g}" if isinstance(value, float) else f"{key}={value}"
 
 
 def suite_plots(frame: pd.DataFrame, name: str, score_label: str, folder: Path) -> list[Path]:

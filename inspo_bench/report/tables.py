@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import pandas as pd
@@ -77,10 +78,19 @@ def method_label(steerer: str, policy: str) -> str:
     return label
 
 
+def format_param(name: str, value: Any) -> str:
+    """`name=value` as tables and plots show it (floats without trailing zeros)."""
+    return f"{name}={value:g}" if isinstance(value, float) else f"{name}={value}"
+
+
+def differing_keys(params: Sequence[dict[str, Any]]) -> list[str]:
+    """The parameter names whose values are not the same in all of `params`."""
+    return sorted({k for p in params for k in p if len({repr(q.get(k)) for q in params}) > 1})
+
+
 def param_label(steerer: str, params: dict[str, Any]) -> str:
     columns = param_columns(steerer)
-    shown = [f"{columns[k]}={v:g}" if isinstance(v, float) else f"{columns[k]}={v}"
-             for k, v in sorted(params.items()) if k in columns]
+    shown = [format_param(columns[k], v) for k, v in sorted(params.items()) if k in columns]
     return ", ".join(shown) or "--"
 
 
@@ -114,11 +124,13 @@ def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.Dat
     return runs, eps
 
 
-def _pools(runs: pd.DataFrame, pool: bool) -> list[tuple[pd.Series, list[int], str]]:
-    """(representative run, its run ids, scene-set label) per table row: each run alone, or with `pool` the
-    runs of one configuration on every generated scene set together (the frozen scenes stay apart)."""
+def _pools(runs: pd.DataFrame, pool: bool) -> list[tuple[pd.Series, list[int], str, str]]:
+    """(representative run, its run ids, scene-set label, scene-set identity) per table row: each run alone
+    (identified by its stored scene-set id), or with `pool` the runs of one configuration on every generated
+    scene set together (identified by their label; the frozen scenes stay apart)."""
     if not pool:
-        return [(run, [int(run["id"])], scene_set_label(run["scene_seed"])) for _, run in runs.iterrows()]
+        return [(run, [int(run["id"])], scene_set_label(run["scene_seed"]), run["config"]["scenes"])
+                for _, run in runs.iterrows()]
     groups: dict[Any, list[pd.Series]] = {}
     for _, run in runs.iterrows():
         frozen = scene_set_label(run["scene_seed"]) == "frozen"
@@ -129,7 +141,8 @@ def _pools(runs: pd.DataFrame, pool: bool) -> list[tuple[pd.Series, list[int], s
     for (frozen, _), members in groups.items():
         seeds = sorted(int(m["scene_seed"]) for m in members) if not frozen else []
         label = "frozen" if frozen else "scene seeds " + ", ".join(map(str, seeds)) + " pooled"
-        pooled.append((members[0], [int(m["id"]) for m in members], label))
+        identity = members[0]["config"]["scenes"] if len(members) == 1 else label
+        pooled.append((members[0], [int(m["id"]) for m in members], label, identity))
     return pooled
 
 
@@ -147,13 +160,12 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
         return run["suite"], run["policy"], run["checkpoint_sha256"], scene_set, run["nfe"]
 
     nominal: dict[tuple[Any, ...], float] = {}
-    for run, ids, scene_set in _pools(runs[runs["nominal"] & (runs["steerer"] == "none")], pool):
+    for run, ids, _, scenes in _pools(runs[runs["nominal"] & (runs["steerer"] == "none")], pool):
         group = done[done["run_id"].isin(ids)]
         if len(group):
-            key = run["config"]["scenes"] if len(ids) == 1 else scene_set
-            nominal[same_policy(run, key)] = float(group["task_score"].mean())
+            nominal[same_policy(run, scenes)] = float(group["task_score"].mean())
     rows = []
-    for run, ids, scene_set in _pools(runs[~runs["nominal"]], pool):
+    for run, ids, scene_set, scenes in _pools(runs[~runs["nominal"]], pool):
         group = done[done["run_id"].isin(ids)]
         n = len(group)
         if n == 0:
@@ -162,6 +174,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
         n_succ, n_viol = int(group["success"].sum()), int(group["violated"].sum())
         rows.append({
             "run_id": int(run["id"]), "run_ids": ids, "suite": run["suite"], "scene_set": scene_set,
+            "scene_seed": None if len(ids) > 1 else run["scene_seed"],
             "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
             "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
@@ -171,8 +184,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
             "n": n, "failed": int(eps["run_id"].isin(ids).sum()) - n,
             "score": float(group["score"].mean()), "score_sd": float(group["score"].std(ddof=1)) if n > 1 else 0.0,
             "params": {**getattr(steerer_info(run["steerer"]), "introduced", {}), **run["params"]},
-            "nominal": nominal.get(same_policy(run, run["config"]["scenes"] if len(ids) == 1 else scene_set),
-                                   math.nan) if run["steerer"] == "none" else math.nan,
+            "nominal": nominal.get(same_policy(run, scenes), math.nan) if run["steerer"] == "none" else math.nan,
             "success": n_succ, "success_ci": wilson(n_succ, n),
             "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
             "time_mean": mean_t, "time_std": std_t, "time_median": _median(group["plan_s"]),
@@ -186,7 +198,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
         columns=["_order", "_param_key", "_params"])
 
 
-def _suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
+def suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
     """The steerer's parameters when the suite's command line names none (the suite file's settings win)."""
     from inspo_bench.spec import load_suite
     from inspo_bench.worker import make_steerer
@@ -207,15 +219,13 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
             continue
         found = steerer_info(group["steerer"].iloc[0])
         introduced = getattr(found, "introduced", {})
-        defaults = _suite_defaults(group["steerer"].iloc[0], group["suite"].iloc[0])
+        defaults = suite_defaults(group["steerer"].iloc[0], group["suite"].iloc[0])
         params = {i: {**introduced, **p} for i, p in group["_params"].items()}
-        differing = sorted({k for p in params.values() for k in p
-                            if len({repr(q.get(k)) for q in params.values()}) > 1})
+        differing = differing_keys(list(params.values()))
         if not differing:  # the same parameters (another steerer version): nothing to add
             continue
         for i, p in params.items():
-            extra = ", ".join(f"{k}={p.get(k):g}" if isinstance(p.get(k), float) else f"{k}={p.get(k)}"
-                              for k in differing)
+            extra = ", ".join(format_param(k, p.get(k)) for k in differing)
             frame.at[i, "variant"] = extra
             frame.at[i, "variant_default"] = all(p.get(k) == defaults.get(k) for k in differing)
             frame.at[i, "param"] = extra if frame.at[i, "param"] == "--" else f"{frame.at[i, 'param']}, {extra}"
