@@ -95,7 +95,8 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
         if not np.all(np.isfinite(plan.actions[: hz.execute])):  # never send NaN/Inf to the robot
             raise NonFiniteActions(f"steerer '{steerer.name}' returned non-finite actions at control step "
                                    f"{result.control_steps}; nothing was executed")
-        for action in plan.actions[: hz.execute]:
+        executed = plan.actions[: hz.execute]
+        for i, action in enumerate(executed):
             outcome = task.step(action)
             result.steps += 1
             result.task_score = max(result.task_score, outcome.task_score)
@@ -106,7 +107,8 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
             would_violate += int(outcome.overlap)
             if observer is not None:
                 observer.stepped(result.steps, outcome)
-            history.append(task.observation())
+            if i >= len(executed) - hz.observe:  # only the T_o observations the next call sees (images cost)
+                history.append(task.observation())
             if result.task_success or result.steps >= suite.max_steps:
                 break
     result.violated = result.violation_steps > 0

@@ -107,3 +107,4 @@ class CrashOncePolicy(ToyPolicy):
 
 def crash_once_policy(suite: SuiteSpec) -> CrashOncePolicy:
     return CrashOncePolicy(suite)
+

@@ -126,17 +126,24 @@ def train(
     dataset: Annotated[str, typer.Option("--dataset", help="Demonstrations npz (default: shipped).")] = "",
     out_path: Annotated[Path | None, typer.Option("--out", help="Checkpoint path (default: shipped place).")] = None,
     init: Annotated[str, typer.Option("--init", help="Continue from this checkpoint (same kind and widths).")] = "",
+    crop: Annotated[int | None, typer.Option("--crop", help="Images: random-crop side in training, centre crop at "
+                                             "run time (default 84 of 96 px, 76 of 84).")] = None,
+    encoder_widths: Annotated[str | None, typer.Option("--encoder-widths", help="Images: ResNet stage widths "
+                                                       "(default 32,64,128; ResNet-18: 64,128,256,512).")] = None,
+    encoder_blocks: Annotated[str | None, typer.Option("--encoder-blocks", help="Images: residual blocks per "
+                                                       "stage (default 1,1,1; ResNet-18: 2,2,2,2).")] = None,
+    keypoints: Annotated[int | None, typer.Option("--keypoints", help="Images: spatial-softmax keypoints "
+                                                  "(default 32).")] = None,
 ) -> None:
     """Train a policy of any kind on the expert demonstrations (EMA weights + card)."""
     from inspo_bench.policies.train import TrainConfig
     from inspo_bench.policies.train import train as run_training
 
-    try:
-        down_dims = tuple(int(d) for d in dims.split(","))
-    except ValueError:
-        raise UserError(f"--dims wants comma-separated integers, got '{dims}'") from None
+    encoder = {"crop": crop, "keypoints": keypoints, "widths": _integers("--encoder-widths", encoder_widths),
+               "blocks": _integers("--encoder-blocks", encoder_blocks)}
     cfg = TrainConfig(task=task, obs=obs, kind=policy, dataset=dataset, minutes=minutes, max_steps=steps,
-                      batch=batch, options=_kind_options(group, grouping, option or []), lr=lr, down_dims=down_dims,
+                      batch=batch, options=_kind_options(group, grouping, option or []), lr=lr,
+                      down_dims=_integers("--dims", dims) or (), encoder={k: v for k, v in encoder.items() if v},
                       eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
                       seed=seed, init=init, command="inspo-bench " + " ".join(cli_app.ARGV))
     progress = progress_bar()
@@ -157,6 +164,44 @@ def train(
               f"{card['heldout_score']['episodes']} episodes")
 
 
+
+
+def _integers(flag: str, text: str | None) -> tuple[int, ...] | None:
+    if text is None:
+        return None
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"{flag} wants comma-separated integers, got '{text}'") from None
+
+
+@app.command("render-demos")
+def render_demos(
+    suite: Annotated[str, typer.Option("--suite", help="An image suite, e.g. pusht_image.")],
+    dataset: Annotated[str, typer.Option("--dataset", help="Demonstrations npz (default: the task's shipped one).")]
+    = "",
+    workers: Annotated[int, typer.Option("--workers", help="Rendering processes.")] = 2,
+) -> None:
+    """Render the demonstrations' stored states as the suite observes them, into the frame cache."""
+    import hashlib
+
+    from inspo_bench.frames import render_demos as render
+    from inspo_bench.policies.train import DATA_DIR
+    from inspo_bench.spec import load_suite
+
+    if workers < 1:
+        raise UserError("--workers must be at least 1")
+    spec = load_suite(suite)
+    path = Path(dataset) if dataset else DATA_DIR / f"{spec.task}_demos.npz"
+    if not path.is_file():
+        raise UserError(f"dataset {path} does not exist")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    with progress_bar() as progress:
+        bar = progress.add_task(f"render {spec.name}", total=None, info="")
+        meta = render(spec, path, digest, workers, lambda done, total: progress.update(bar, completed=done,
+                                                                                        total=total))
+    out.print(f"{meta['frames']} frames of {meta['features']} in {meta['seconds']:.0f} s ({meta['frames_per_s']:.0f} "
+              f"frames/s, {workers} workers), {meta['bytes'] / 1e6:.0f} MB")
 
 
 def _kind_options(group: int | None, grouping: str | None, items: list[str]) -> dict[str, Any]:

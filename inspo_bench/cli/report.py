@@ -45,19 +45,32 @@ def table(
         sys.stdout.write(parts[0])
     else:
         groups = list(frame.groupby(["suite", "scene_set"], sort=False))
-        parts = [_render(name, scene_set, group, fmt, extra, titled=len(groups) > 1)
-                 for (name, scene_set), group in groups]
+        parts = [_render_paper(name, scene_set, group, fmt) for (name, scene_set), group in
+                 frame.groupby(["table", "scene_set"], sort=False)]
+        parts = [p for p in parts if p]
+        parts += [_render(name, scene_set, group, fmt, extra, titled=len(groups) + len(parts) > 1)
+                  for (name, scene_set), group in groups]
     if out_path is not None:
         out_path.parent.mkdir(parents=True, exist_ok=True)
         out_path.write_text("\n\n".join(p.rstrip("\n") for p in parts) + "\n")
 
 
-def _render(name: str, scene_set: str, group: Any, fmt: str, extra: tuple[str, ...], titled: bool) -> str:
-    """One suite and scene set: printed (rich) or written out; returns its Markdown or LaTeX text."""
+def _render_paper(name: str, scene_set: str, group: Any, fmt: str) -> str:
+    """The State | Image table of one paper table and scene set, when both have runs ('' otherwise)."""
     from inspo_bench.report import tables
 
-    title = f"{name} ({group['obs'].iloc[0]}" + ("" if scene_set == "frozen" else f", {scene_set}") + ")"
-    header, body = tables.display_rows(group, tables.score_label(group["task"].iloc[0]), extra)
+    paired = tables.side_by_side(group, tables.score_label(group["task"].iloc[0]))
+    if paired is None:
+        return ""
+    kinds = " | ".join(k for k in tables.OBS_GROUPS if k in set(group["obs"]))
+    title = f"{name}: {kinds}" + ("" if scene_set == "frozen" else f" ({scene_set})")
+    return _emit(title, *paired, fmt, titled=True)
+
+
+def _emit(title: str, header: list[str], body: list[list[str]], fmt: str, titled: bool) -> str:
+    """Print one table (rich) or write it out; returns its Markdown or LaTeX text."""
+    from inspo_bench.report import tables
+
     if fmt == "rich":
         print_table(title, header, body)
         return tables.to_markdown(header, body)
@@ -66,6 +79,15 @@ def _render(name: str, scene_set: str, group: Any, fmt: str, extra: tuple[str, .
         rendered = (f"**{title}**\n\n" if fmt == "markdown" else f"% {title}\n") + rendered + "\n"
     sys.stdout.write(rendered + "\n")
     return rendered
+
+
+def _render(name: str, scene_set: str, group: Any, fmt: str, extra: tuple[str, ...], titled: bool) -> str:
+    """One suite and scene set: printed (rich) or written out; returns its Markdown or LaTeX text."""
+    from inspo_bench.report import tables
+
+    title = f"{name} ({group['obs'].iloc[0]}" + ("" if scene_set == "frozen" else f", {scene_set}") + ")"
+    header, body = tables.display_rows(group, tables.score_label(group["task"].iloc[0]), extra)
+    return _emit(title, header, body, fmt, titled)
 
 
 def _ints(flag: str, raw: str) -> tuple[int, ...]:

@@ -43,12 +43,20 @@ def load_checkpoint(path: Path) -> tuple[dict[str, Any], str]:
     return data, hashlib.sha256(raw).hexdigest()
 
 
-def build_net(config: dict[str, Any]) -> ConditionalUnet1D:
-    return ConditionalUnet1D(config["action_dim"], config["obs_dim"] * config["observe"],
-                             tuple(config["down_dims"]), config.get("step_embed_dim", 64))
+def build_net(config: dict[str, Any]) -> torch.nn.Module:
+    """The U-Net alone for a state policy; with `vision` in the config, the U-Net and its image encoders."""
+    from inspo_bench.policies.vision import EncoderConfig, ImageEncoder, VisionUnet
+
+    vision = config.get("vision") or {}
+    encoder = EncoderConfig.from_dict(vision["encoder"]) if vision else None
+    images = list(vision.get("images", ()))
+    per_step = config["obs_dim"] + len(images) * (encoder.out_dim if encoder else 0)
+    unet = ConditionalUnet1D(config["action_dim"], per_step * config["observe"], tuple(config["down_dims"]),
+                             config.get("step_embed_dim", 64))
+    return VisionUnet(unet, {name: ImageEncoder(encoder) for name in images}) if encoder else unet
 
 
-def load_net(data: dict[str, Any], path: Path) -> ConditionalUnet1D:
+def load_net(data: dict[str, Any], path: Path) -> torch.nn.Module:
     net = build_net(data["config"])
     try:
         net.load_state_dict(data["state_dict"])

@@ -1,8 +1,9 @@
 """Training windows from a demonstration dataset, in Diffusion Policy's convention.
 
-Sample t of an episode: observations t-T_o+1 .. t (the first repeated at the episode start) and
-actions t-T_o+1 .. t-T_o+T_p (the last repeated at the episode end). The action executed at time t is
-therefore chunk index T_o - 1.
+Sample t of an episode: observations t-T_o+1 .. t (the first repeated at the episode start; kept as
+dataset rows, so per-step features such as images are gathered only for a batch) and actions
+t-T_o+1 .. t-T_o+T_p (the last repeated at the episode end). The action executed at time t is therefore
+chunk index T_o - 1.
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from inspo_bench.errors import UserError
 
 @dataclass
 class Windows:
-    obs: torch.Tensor  # (N, T_o, D)
+    index: torch.Tensor  # (N, T_o) dataset rows of each window's observations
     actions: torch.Tensor  # (N, T_p, A)
+    obs: torch.Tensor  # (F, D) the stored per-step state observations, one row per dataset step
     digest: str  # sha256 of the dataset file
     episodes: int
 
@@ -39,10 +41,9 @@ def load_windows(path: Path, observe: int, predict: int) -> Windows:
     for start, end in zip(starts, ends, strict=True):
         length = end - start
         t = np.arange(length)
-        obs_idx = np.clip(t[:, None] + np.arange(-observe + 1, 1)[None], 0, length - 1) + start
+        obs_windows.append(np.clip(t[:, None] + np.arange(-observe + 1, 1)[None], 0, length - 1) + start)
         act_idx = np.clip(t[:, None] + np.arange(-observe + 1, predict - observe + 1)[None], 0, length - 1) + start
-        obs_windows.append(obs[obs_idx])
         act_windows.append(actions[act_idx])
-    return Windows(torch.as_tensor(np.concatenate(obs_windows), dtype=torch.float32),
+    return Windows(torch.as_tensor(np.concatenate(obs_windows), dtype=torch.long),
                    torch.as_tensor(np.concatenate(act_windows), dtype=torch.float32),
-                   hashlib.sha256(raw).hexdigest(), len(ends))
+                   torch.as_tensor(obs, dtype=torch.float32), hashlib.sha256(raw).hexdigest(), len(ends))

@@ -14,7 +14,6 @@ import torch
 
 from inspo_bench.errors import UserError
 from inspo_bench.policies.base import Guide, PolicySpec
-from inspo_bench.policies.nets import ConditionalUnet1D
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.schedule import Schedule
 from inspo_bench.policies.unet import UnetPolicy
@@ -23,7 +22,7 @@ from inspo_bench.policies.unet import UnetPolicy
 class DiffusionPolicy(UnetPolicy):
     kind = "diffusion"
 
-    def __init__(self, net: ConditionalUnet1D, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec, digest: str,
+    def __init__(self, net: torch.nn.Module, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec, digest: str,
                  net_config: dict[str, Any], nfe: int = 100) -> None:
         super().__init__(net, obs_norm, act_norm, spec, digest, net_config)
         self.schedule = Schedule()

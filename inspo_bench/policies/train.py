@@ -23,13 +23,17 @@ import torch
 
 from inspo_bench import registry
 from inspo_bench.errors import UserError
+from inspo_bench.features import describe
+from inspo_bench.frames import demo_frames
 from inspo_bench.policies.base import PolicySpec
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
-from inspo_bench.policies.data import load_windows
+from inspo_bench.policies.data import Windows, load_windows
 from inspo_bench.policies.normalize import MinMax
-from inspo_bench.spec import Scene, derive_seed, load_suite
+from inspo_bench.policies.vision import EncoderConfig
+from inspo_bench.spec import Scene, SuiteSpec, derive_seed, load_suite
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DEFAULT_CROP = {96: 84, 84: 76}  # image side -> random-crop side: Diffusion Policy's Push-T, robomimic's 84 px
 
 
 @dataclass
@@ -44,6 +48,7 @@ class TrainConfig:
     options: dict[str, Any] = field(default_factory=dict)  # the policy kind's own TrainOptions
     lr: float = 3e-4
     down_dims: tuple[int, ...] = (64, 128, 256)
+    encoder: dict[str, Any] = field(default_factory=dict)  # image encoder options (vision.EncoderConfig)
     eval_every: int = 1000
     eval_episodes: int = 5
     final_eval_episodes: int = 20
@@ -104,7 +109,7 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
     `init`, so a chain of continued runs stays traceable) and the checkpoint's observation and action
     normalizers."""
     data, digest = load_checkpoint(path)
-    if data["kind"] != kind or data["config"] != net_cfg:
+    if data["kind"] != kind or json.dumps(data["config"], sort_keys=True) != json.dumps(net_cfg, sort_keys=True):
         raise UserError(f"--init {path}: a {data['kind']} checkpoint of config {data['config']} cannot continue as "
                         f"{kind} with {net_cfg}")
     net.load_state_dict(data["state_dict"])
@@ -113,6 +118,31 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
     record = {"checkpoint": path.name, "sha256": digest, "steps": card.get("steps"), "seconds": card.get("seconds"),
               "data_sha256": card.get("data", {}).get("sha256"), "init": card.get("init")}
     return record, MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"])
+
+
+def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows) -> dict[str, torch.Tensor]:
+    """Every dataset row as the suite observes it, per feature (F, *shape): the stored state vectors for a
+    state suite, the re-rendered cache (frames.py) for any other."""
+    if suite.obs == "state":
+        if len(spec.features) != 1 or windows.obs.shape[-1] != spec.features[0].shape[0]:
+            raise UserError(f"dataset {dataset.name} stores {windows.obs.shape[-1]} state values per step; suite "
+                            f"'{suite.name}' observes {describe(spec.features)}")
+        return {spec.features[0].name: windows.obs}
+    rendered = demo_frames(suite, spec.features, dataset, windows.digest)
+    return {name: torch.from_numpy(np.array(array)) for name, array in rendered.items()}
+
+
+def vision_config(spec: PolicySpec, encoder: dict[str, Any]) -> dict[str, Any]:
+    """The image encoders' part of a network config (nothing for a state policy)."""
+    images = [f for f in spec.features if f.kind == "image"]
+    if not images:
+        return {}
+    side = min(images[0].shape[:2])
+    options = {**asdict(EncoderConfig(DEFAULT_CROP.get(side, side))), **encoder}
+    config = EncoderConfig.from_dict(options)
+    if not 0 < config.crop <= side or len(config.widths) != len(config.blocks) or min(config.blocks) < 1:
+        raise UserError(f"image encoder: need 0 < crop <= {side} and one block count >= 1 per width, got {options}")
+    return {"vision": {"images": [f.name for f in images], "encoder": config.to_dict()}}
 
 
 def kind_options(kind_cls: Any, options: dict[str, Any]) -> Any:
@@ -138,19 +168,18 @@ def train(cfg: TrainConfig, out: Path | None = None,
     windows = load_windows(dataset, hz.observe, hz.predict)
     torch.manual_seed(cfg.seed)
     spec = PolicySpec(suite.make_task().features, hz.observe, hz.predict, windows.actions.shape[-1])
-    net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": windows.obs.shape[-1], "observe": hz.observe,
-               "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64}
-    obs_norm, act_norm = MinMax.fit(windows.obs), MinMax.fit(windows.actions)
+    frames = observation_frames(suite, spec, dataset, windows)
+    states = torch.cat([frames[f.name] for f in spec.features if f.kind == "state"], dim=-1)
+    net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": states.shape[-1], "observe": hz.observe,
+               "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64,
+               **vision_config(spec, cfg.encoder)}
+    obs_norm, act_norm = MinMax.fit(states), MinMax.fit(windows.actions)
     policy = kind_cls.untrained(spec, net_cfg, obs_norm, act_norm)
     init: dict[str, Any] | None = None
     if cfg.init:  # keep the normalization the weights were trained under
         init, policy.obs_norm, policy.act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, policy.net)
     net = policy.net
     actions = policy.act_norm.normalize(windows.actions)
-    if len(spec.features) != 1 or spec.features[0].kind != "state":
-        raise UserError(f"training reads one state vector per step from the demonstrations; task '{cfg.task}' "
-                        f"observes {[f.name for f in spec.features]}")
-    conds = {spec.features[0].name: windows.obs}
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
     optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)
@@ -160,7 +189,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
         return policy.save(out, ema.shadow)
 
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
-        return policy.loss(policy.encode({k: v[idx] for k, v in conds.items()}), actions[idx], options)
+        rows = windows.index[idx]
+        return policy.loss(policy.encode({k: v[rows] for k, v in frames.items()}), actions[idx], options)
 
     evals: list[dict[str, float]] = []
     held = heldout_scenes(cfg.task, max(cfg.eval_episodes, cfg.final_eval_episodes))

@@ -16,7 +16,6 @@ from inspo_bench.errors import UserError
 from inspo_bench.features import Feature, ObsHistory
 from inspo_bench.policies.base import PolicySpec
 from inspo_bench.policies.checkpoint import build_net, load_checkpoint, load_net, save_checkpoint
-from inspo_bench.policies.nets import ConditionalUnet1D
 from inspo_bench.policies.normalize import MinMax
 
 
@@ -41,11 +40,14 @@ class UnetPolicy:
     TrainOptions: ClassVar[type] = NoOptions
     nfe: int
 
-    def __init__(self, net: ConditionalUnet1D, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec,
+    def __init__(self, net: torch.nn.Module, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec,
                  digest: str, net_config: dict[str, Any]) -> None:
-        unsupported = [f.name for f in spec.features if f.kind != "state"]
+        unsupported = [f.name for f in spec.features if f.kind == "language"]
         if unsupported:
-            raise UserError(f"policy kind '{self.kind}' conditions on state features only, not {unsupported}")
+            raise UserError(f"policy kind '{self.kind}' conditions on state and image features, not {unsupported}")
+        missing = [f.name for f in spec.features if f.kind == "image" and f.name not in getattr(net, "encoders", {})]
+        if missing:
+            raise UserError(f"policy kind '{self.kind}': the network has no image encoder for {missing}")
         self.net, self.obs_norm, self.act_norm, self.spec, self.digest = net, obs_norm, act_norm, spec, digest
         self.net_config = net_config
         self.name = self.kind
@@ -56,9 +58,13 @@ class UnetPolicy:
         return (self.spec.predict, self.spec.action_dim)
 
     def encode(self, obs: ObsHistory) -> torch.Tensor:
-        """The normalized state features of the T_o history, flattened: (B, T_o * D)."""
-        state = torch.cat([obs[f.name] for f in self.spec.features], dim=-1)
-        return self.obs_norm.normalize(state).flatten(1)
+        """Each step's image features (one encoder per camera), then its normalized state features,
+        over the T_o history, flattened: (B, T_o * D)."""
+        parts = [self.net.encoders[f.name](obs[f.name]) for f in self.spec.features if f.kind == "image"]
+        states = [obs[f.name] for f in self.spec.features if f.kind == "state"]
+        if states:
+            parts.append(self.obs_norm.normalize(torch.cat(states, dim=-1)))
+        return torch.cat(parts, dim=-1).flatten(1)
 
     def expand(self, cond: torch.Tensor, batch: int) -> torch.Tensor:
         return cond.expand(batch, -1) if len(cond) == 1 else cond

@@ -23,6 +23,7 @@ from inspo_bench.report.planning import plan_summary
 from inspo_bench.steer.config import declared
 
 FORMATS = ("rich", "markdown", "latex", "csv")
+OBS_GROUPS = ("state", "image")  # the paper's column groups, in its order
 PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps",
                 "held_steps")
 COLUMN_SETS = ("planner",)  # `table --columns planner`: what the planner did, from the per-step records
@@ -109,11 +110,24 @@ def _median(per_episode: pd.Series) -> float:
     return float(pd.Series(times).median()) if times else math.nan
 
 
+def table_suites(suite: str) -> list[str]:
+    """The suites one paper table covers: `pusht` is the State columns and `pusht_image` the Image ones."""
+    return [suite, *(f"{suite}_{kind}" for kind in OBS_GROUPS if kind != "state")]
+
+
+def paper_table(suite: str) -> str:
+    """The paper table a suite's rows belong to: its name without an observation suffix (`pusht_image` -> `pusht`)."""
+    for kind in OBS_GROUPS:
+        if kind != "state" and suite.endswith(f"_{kind}"):
+            return suite[: -len(kind) - 1]
+    return suite
+
+
 def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.DataFrame]:
     with Session(engine) as session:
         query = select(Run)
         if suite:
-            query = query.where(Run.suite == suite)
+            query = query.where(Run.suite.in_(table_suites(suite)))
         runs = pd.DataFrame([{c.name: getattr(r, c.name) for c in Run.__table__.columns}
                              for r in session.scalars(query)])
         if runs.empty:
@@ -174,6 +188,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
         n_succ, n_viol = int(group["success"].sum()), int(group["violated"].sum())
         rows.append({
             "run_id": int(run["id"]), "run_ids": ids, "suite": run["suite"], "scene_set": scene_set,
+            "table": paper_table(run["suite"]),
             "scene_seed": None if len(ids) > 1 else run["scene_seed"],
             "task": run["config"]["suite"]["task"], "obs": run["obs"],
             "method": method_label(run["steerer"], run["policy"]), "steerer": run["steerer"],
@@ -259,6 +274,25 @@ def display_rows(frame: pd.DataFrame, score_label: str,
             steps = max(int(r["control_steps"]), 1)
             body[-1] += [f"{r[k]} ({100 * r[k] / steps:.1f}%)" for k in
                          PLANNER_KEYS[1:]]
+    return header, body
+
+
+def side_by_side(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list[list[str]]] | None:
+    """The paper's layout for one task and scene set: Method, NFE, Param., then Score, CR%, Time and Viol. per
+    observation kind (State | Image), each row's nominal in parentheses; None unless two kinds have runs."""
+    kinds = [k for k in OBS_GROUPS if k in set(frame["obs"])]
+    if len(kinds) < 2:
+        return None
+    keys = ("method", "nfe", "param")
+    header = ["Method", "NFE", "Param."] + [f"{k.title()} {col}" for k in kinds
+                                             for col in (score_label, "CR%", "Time [s]", "Viol.")]
+    cells: dict[tuple[Any, ...], dict[str, list[str]]] = {}
+    for _, r in frame.iterrows():
+        score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
+        cells.setdefault(tuple(r[k] for k in keys), {})[r["obs"]] = [
+            score, f"{r['cr']:.0f}", f"{r['time_mean']:.3f} ± {r['time_std']:.3f}", f"{r['viol']:.2f}"]
+    body = [[str(v) for v in key] + [c for k in kinds for c in found.get(k, ["--"] * 4)]
+            for key, found in cells.items()]
     return header, body
 
 

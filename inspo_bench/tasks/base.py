@@ -58,6 +58,8 @@ class Task(Protocol):
         ...
 
     # Optional (a steerer that needs one does without when a task lacks it):
+    # restore(state) -> None: put the world in a state a demonstration stored (its `state` row), so the
+    #     task's own observation() renders it (image datasets, see frames.py);
     # holding_chunk(steps) -> (steps, action_dim): actions that brake and stay where the robot is, INSPO's
     #     last verified backup;
     # waypoints() -> f(chunks (B, T, A)) -> features (B, T, S, F) as `predictor()` returns them, but as if

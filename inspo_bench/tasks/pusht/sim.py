@@ -75,6 +75,13 @@ class PushTSim:
         env.block.velocity = Vec2d(0.0, 0.0)
         env.block.angular_velocity = 0.0
 
+    def refresh_shapes(self) -> None:
+        """Move the shapes to their bodies' poses now: pymunk does it at the next step, and drawing a
+        freshly set state before one would show the shapes where they were."""
+        env = self.env
+        for body in (env.agent, env.block):
+            env.space.reindex_shapes_for_body(body)
+
     @property
     def agent_pos(self) -> np.ndarray:
         return np.array(self.env.agent.position, dtype=np.float64)

@@ -59,6 +59,11 @@ class PushTTask:
             return {"state": self.sim.features().astype(np.float32)}
         return {"image": self.sim.pixels(), "agent_pos": self.sim.agent_pos.astype(np.float32)}
 
+    def restore(self, state: np.ndarray) -> None:
+        """Put the world in a stored demonstration state (agent xy, velocity, block pose) to render it."""
+        self.sim.set_state(state[:2], state[2:4], state[4:7])
+        self.sim.refresh_shapes()
+
     def holding_chunk(self, steps: int) -> np.ndarray:
         """A constant target where the PD law (critically damped: kv = 2 sqrt(kp)) stops the disc without
         overshoot: the position plus velocity * kv / kp."""

@@ -1,0 +1,121 @@
+"""Demonstration observations re-rendered from the stored simulator states, cached on disk.
+
+The demonstration datasets keep every step's full simulator state, so an image suite's observations
+(cameras and the state features beside them) are rendered here once per (suite, dataset) and never
+committed: `inspo-bench render-demos --suite pusht_image`, or the first training run that needs them.
+The task renders them itself (its optional `restore(state)` then its own `observation()`), so a
+training frame is exactly what the policy sees during evaluation. One .npy per feature, memory-mapped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.lib.format import open_memmap
+
+from inspo_bench.errors import UserError
+from inspo_bench.features import Feature, describe
+from inspo_bench.parallel import imap_unordered
+from inspo_bench.spec import SuiteSpec, load_suite
+
+MAX_BYTES = 2 * 1024**3  # a cache larger than this is refused: shrink the dataset or the images
+CHUNK = 500  # states per rendering job
+_TASKS: dict[str, Any] = {}  # one task per worker process and suite
+
+
+def cache_root() -> Path:
+    return Path(os.environ.get("INSPO_DEMO_FRAMES", "results/cache/demo_frames"))
+
+
+def cache_dir(suite: SuiteSpec, dataset_digest: str) -> Path:
+    return cache_root() / f"{suite.name}-{dataset_digest[:16]}"
+
+
+def _render_chunk(job: tuple[str, np.ndarray, int]) -> tuple[int, dict[str, np.ndarray]]:
+    suite_name, states, first = job
+    if suite_name not in _TASKS:
+        _TASKS[suite_name] = load_suite(suite_name).make_task()
+    task = _TASKS[suite_name]
+    frames: dict[str, list[np.ndarray]] = {f.name: [] for f in task.features}
+    for state in states:
+        task.restore(state)
+        for name, value in task.observation().items():
+            frames[name].append(value)
+    return first, {name: np.stack(values) for name, values in frames.items()}
+
+
+def _meta(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[str, Any]:
+    return {"suite": suite.name, "dataset_sha256": digest, "features": describe(features)}
+
+
+def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[str, np.ndarray] | None:
+    """The cached frames of this suite and dataset (memory-mapped), or None when absent or stale."""
+    folder = cache_dir(suite, digest)
+    try:
+        meta = json.loads((folder / "meta.json").read_text())
+        if {k: meta.get(k) for k in ("suite", "dataset_sha256", "features")} != _meta(suite, features, digest):
+            return None
+        return {name: np.load(folder / f"{name}.npy", mmap_mode="r") for name in meta["shapes"]}
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def render_demos(suite: SuiteSpec, dataset: Path, digest: str, workers: int = 2,
+                 on_progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Render every stored state of `dataset` as `suite` observes it; returns the cache's meta record."""
+    task = suite.make_task()
+    if not callable(getattr(task, "restore", None)):
+        raise UserError(f"task '{suite.task}' cannot restore a stored state, so its demonstrations cannot be rendered")
+    with np.load(dataset) as data:
+        if "state" not in data:
+            raise UserError(f"dataset {dataset} keeps no simulator states to render from")
+        states = np.asarray(data["state"])
+    total = len(states)
+    shapes = {f.name: (f.shape, np.dtype(f.dtype)) for f in task.features}
+    size = total * sum(int(np.prod(shape)) * dtype.itemsize for shape, dtype in shapes.values())
+    if size > MAX_BYTES:
+        raise UserError(f"rendering {total} frames of {describe(task.features)} takes {size / 1e9:.1f} GB, over the "
+                        f"{MAX_BYTES / 1e9:.1f} GB cache limit")
+    folder = cache_dir(suite, digest)
+    tmp = folder.with_name(folder.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    arrays = {name: open_memmap(tmp / f"{name}.npy", mode="w+", dtype=dtype, shape=(total, *shape))
+              for name, (shape, dtype) in shapes.items()}
+    start, done = time.perf_counter(), 0
+    jobs = [(suite.name, states[i:i + CHUNK], i) for i in range(0, total, CHUNK)]
+    for first, chunk in imap_unordered(_render_chunk, jobs, workers):
+        for name, values in chunk.items():
+            arrays[name][first:first + len(values)] = values
+        done += len(next(iter(chunk.values())))
+        if on_progress is not None:
+            on_progress(done, total)
+    for array in arrays.values():
+        array.flush()
+    seconds = time.perf_counter() - start
+    meta = {**_meta(suite, task.features, digest), "dataset": dataset.name, "frames": total,
+            "seconds": round(seconds, 1), "frames_per_s": round(total / seconds, 1), "workers": workers, "bytes": size,
+            "shapes": {name: list(shape) for name, (shape, _) in shapes.items()}}
+    (tmp / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    shutil.rmtree(folder, ignore_errors=True)
+    tmp.replace(folder)
+    return meta
+
+
+def demo_frames(suite: SuiteSpec, features: Sequence[Feature], dataset: Path, digest: str,
+                workers: int = 2) -> dict[str, np.ndarray]:
+    """The suite's observation of every dataset row, rendered first if the cache lacks it."""
+    found = cached(suite, features, digest)
+    if found is None:
+        render_demos(suite, dataset, digest, workers)
+        found = cached(suite, features, digest)
+    if found is None:
+        raise UserError(f"rendered demonstration frames in {cache_dir(suite, digest)} could not be read back")
+    return found

@@ -1,0 +1,141 @@
+"""Image observations: pixel-exact re-rendering of stored states, the encoder, training and the paper table."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from inspo_bench.episode import play_episode
+from inspo_bench.policies.checkpoint import load_checkpoint
+from inspo_bench.policies.drifting import DriftingPolicy
+from inspo_bench.policies.train import DATA_DIR
+from inspo_bench.policies.vision import EncoderConfig, ImageEncoder, crop
+from inspo_bench.scenestore import frozen_scenes
+from inspo_bench.spec import load_suite
+from inspo_bench.steer.none import NoSteerer
+
+TOY_IMAGE = "image_doubles:toy_policy"
+
+
+def test_a_restored_demonstration_state_renders_the_frame_the_live_simulator_shows() -> None:
+    suite = load_suite("pusht_image")
+    live, restored = suite.make_task(), suite.make_task()
+    live.reset(frozen_scenes(suite, 1)[0][0])
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        live.step(live.sim.agent_pos + rng.uniform(-30.0, 30.0, size=2))
+        restored.restore(live.sim.state_vector())
+        seen, again = live.observation(), restored.observation()
+        assert seen["image"].dtype == np.uint8 and seen["image"].shape == (96, 96, 3)
+        assert np.array_equal(seen["image"], again["image"]) and np.allclose(seen["agent_pos"], again["agent_pos"])
+
+
+def test_crops_are_windows_of_the_frame_random_in_training_centred_otherwise() -> None:
+    frames = torch.arange(2 * 10 * 10 * 3).view(2, 10, 10, 3)
+    centred = crop(frames, 6, random=False)
+    assert torch.equal(centred, frames[:, 2:8, 2:8])
+    torch.manual_seed(0)
+    for window, frame in zip(crop(frames, 6, random=True), frames, strict=True):
+        top, left = divmod(int(window[0, 0, 0]) // 3 % 100, 10)
+        assert torch.equal(window, frame[top:top + 6, left:left + 6])
+    with pytest.raises(ValueError, match="larger"):
+        crop(frames, 11, random=False)
+
+
+def test_the_encoder_treats_each_frame_alone_so_one_sample_and_a_population_agree() -> None:
+    """GroupNorm, not BatchNorm: a frame's features must not depend on what else is in the batch."""
+    torch.manual_seed(0)
+    encoder = ImageEncoder(EncoderConfig(84, (8, 16), (1, 1), keypoints=4, out_dim=8)).eval()
+    frames = torch.randint(0, 256, (5, 2, 96, 96, 3), dtype=torch.uint8)
+    together = encoder(frames)
+    assert together.shape == (5, 2, 8)
+    assert torch.allclose(encoder(frames[:1]), together[:1], atol=1e-5)
+    encoder.train()  # random crops: the same frames give other features
+    assert not torch.allclose(encoder(frames), together)
+
+
+def test_an_episode_renders_only_the_observations_a_planning_call_sees() -> None:
+    suite = load_suite("pusht_image")
+    task = suite.make_task()
+    calls = {"n": 0}
+    observe = task.observation
+
+    def counted() -> dict:
+        calls["n"] += 1
+        return observe()
+
+    task.observation = counted  # type: ignore[method-assign]
+    from image_doubles import ImageToyPolicy
+
+    result = play_episode(task, ImageToyPolicy(suite), NoSteerer(), frozen_scenes(suite, 1)[0][0], suite)
+    assert result.status == "done", result.error
+    hz = suite.horizons
+    assert result.steps > 3 * hz.execute and calls["n"] <= 1 + hz.observe * result.control_steps
+
+
+def _tiny_dataset(path: Path, episodes: int = 2) -> Path:
+    """The first episodes of the shipped Push-T demonstrations."""
+    with np.load(DATA_DIR / "pusht_demos.npz") as data:
+        ends = data["episode_ends"][:episodes]
+        np.savez(path, obs=data["obs"][: ends[-1]], action=data["action"][: ends[-1]],
+                 state=data["state"][: ends[-1]], episode_ends=ends)
+    return path
+
+
+def test_an_image_policy_trains_end_to_end_from_rendered_demonstrations(cli, isolated: Path) -> None:
+    dataset = _tiny_dataset(isolated / "tiny.npz")
+    out = isolated / "img_drifting.pt"
+    code, _, err = cli("render-demos", "--suite", "pusht_image", "--dataset", str(dataset), "--workers", "1")
+    assert code == 0, err
+    cache = list((isolated / "results/cache/demo_frames").glob("pusht_image-*"))
+    assert len(cache) == 1 and (cache[0] / "image.npy").is_file()
+    code, _, err = cli("train", "--task", "pusht", "--obs", "image", "--policy", "drifting", "--steps", "2",
+                       "--batch", "4", "--dims", "16,32", "--encoder-widths", "8,16", "--encoder-blocks", "1,1",
+                       "--keypoints", "4", "--eval-every", "0", "--final-episodes", "1", "--dataset", str(dataset),
+                       "--out", str(out))
+    assert code == 0, err
+    data, _ = load_checkpoint(out)
+    assert data["config"]["vision"] == {"images": ["image"], "encoder": {
+        "crop": 84, "widths": [8, 16], "blocks": [1, 1], "keypoints": 4, "out_dim": 64}}
+    policy = DriftingPolicy.load(out)
+    assert policy.spec.features == load_suite("pusht_image").make_task().features
+    frames = torch.randint(0, 256, (1, 2, 96, 96, 3), dtype=torch.uint8)
+    cond = policy.encode({"image": frames, "agent_pos": torch.full((1, 2, 2), 200.0)})
+    assert cond.shape == (1, 2 * (64 + 2))
+    noise = torch.randn(3, *policy.noise_shape, requires_grad=True)
+    policy.sample(cond, noise).sum().backward()  # the noise gets gradients through the frozen network
+    assert noise.grad is not None and torch.isfinite(noise.grad).all()
+    problem = policy.spec.mismatch(load_suite("pusht").make_task().features, 2, 16, 2)
+    assert problem is not None and "image" in problem
+
+
+def test_bad_encoder_options_are_one_line_errors(cli, isolated: Path) -> None:
+    dataset = _tiny_dataset(isolated / "tiny.npz", episodes=1)
+    code, _, err = cli("train", "--task", "pusht", "--obs", "image", "--steps", "1", "--crop", "120",
+                       "--dataset", str(dataset), "--final-episodes", "1")
+    assert code == 2 and "crop" in err and "Traceback" not in err
+    code, _, err = cli("train", "--obs", "image", "--encoder-widths", "8,x", "--dataset", str(dataset))
+    assert code == 2 and "--encoder-widths" in err
+
+
+def test_the_table_sets_state_and_image_columns_side_by_side(cli) -> None:
+    for suite, policy in (("pusht", "doubles:toy_policy"), ("pusht_image", TOY_IMAGE)):
+        for nominal in ((), ("--nominal",)):
+            code, _, err = cli("run", "--suite", suite, "--policy", policy, "--scenes", "2", *nominal)
+            assert code == 0, err
+    code, md, _ = cli("table", "--suite", "pusht", "--format", "markdown")
+    assert code == 0
+    blocks = md.strip().split("\n\n")
+    assert blocks[0] == "**pusht: state | image**"
+    header = blocks[1].splitlines()[0]
+    assert header.startswith("| Method | NFE | Param. | State Score | State CR% |") and "| Image Score |" in header
+    rows = blocks[1].splitlines()[2:]
+    assert len(rows) == 1 and rows[0].count("(") == 2  # each group with its own nominal
+    assert "**pusht (state)**" in md and "**pusht_image (image)**" in md  # the detailed tables follow
+    frame = pd.read_csv(io.StringIO(cli("table", "--suite", "pusht_image", "--format", "csv")[1]))
+    assert set(frame["suite"]) == {"pusht_image"}
