@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -88,6 +88,34 @@ can-data: install
 	$(BENCH) demos can --episodes 200 --seed 0 --workers 2 --out inspo_bench/data/can_demos.npz
 	$(PY) -m inspo_bench.tasks.can.rollout
 	$(BENCH) scenes can --seed 0 --n 50 --workers 2 --format json > suites/can_scenes.json
+
+# Image observations (Tables I and II, Image columns). The demonstrations' stored states rendered as the
+# image suites observe them, into results/cache/demo_frames (never committed; Push-T about 1 min, 0.9 GB;
+# Can about 15 min, 1.6 GB here).
+demo-frames: install
+	$(BENCH) render-demos --suite pusht_image --workers 2
+	$(BENCH) render-demos --suite can_image --workers 2
+
+# Retrain the shipped Push-T image policies (60 minutes each, side by side with one thread each).
+policies-pusht-image: install
+	$(BENCH) render-demos --suite pusht_image --workers 2
+	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy drifting --minutes 60 --eval-every 1000 \
+	  --eval-episodes 5 --final-episodes 20 > results/train_pusht_image_drifting.log 2>&1 & \
+	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 60 \
+	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 > results/train_pusht_image_diffusion.log 2>&1 & wait
+
+# The Image column group of Table I: every method and setting on the 50 Push-T scenes through the image
+# policies; `table --suite pusht` then shows State | Image side by side.
+paper-pusht-image: install
+	for p in drifting diffusion; do \
+	  $(BENCH) run --suite pusht_image --steerer none --policy $$p --workers 2 --nominal && \
+	  $(BENCH) run --suite pusht_image --steerer none --policy $$p --workers 2 || exit 1; done
+	$(BENCH) run --suite pusht_image --steerer inspo --np 8,16,32 --workers 2
+	$(BENCH) run --suite pusht_image --steerer best_of_n --workers 2
+	$(BENCH) run --suite pusht_image --steerer projection --target rollout,waypoints --workers 2
+	$(BENCH) run --suite pusht_image --steerer guided --nfe 10,100 --w $(GUIDED_W) --workers 2
+	$(BENCH) table --suite pusht --out results/pusht_table.md
+	$(BENCH) table --suite pusht --format latex --out results/pusht_table.tex
 
 # Both unsteered Can policies over the 50 trials, constraints off and on.
 nominal-can: install

@@ -203,6 +203,65 @@ def limit_ms(timing: Timing, fb_ms: float, f_ms: float) -> list[float]:
     return [(info["iterations"] - 1) * fb_ms + f_ms for info in timing.infos]
 
 
+FIXED_ITERATIONS = 10  # every call of the encode-once comparison runs exactly this many INSPO iterations
+
+
+class EncoderProbe:
+    """The policy's observation encoding alone, once per recorded context (what a planning call adds)."""
+
+    def __init__(self, suite_path: str) -> None:
+        self.worker = Worker(Recipe(suite_path, "none", {}))
+        self.ms: list[float] = []
+
+    def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
+        for ctx in [c for e in episodes for c in e.contexts][:calls]:
+            self._encode(ctx)
+
+    def _encode(self, ctx: PlanContext) -> float:
+        tic = time.perf_counter()
+        with torch.no_grad():
+            self.worker.policy.encode(ctx.obs)
+        return time.perf_counter() - tic
+
+    def run_once(self, episodes: list[RecordedEpisode]) -> None:
+        self.ms += [1e3 * self._encode(ctx) for episode in episodes for ctx in episode.contexts]
+
+
+@dataclass
+class EncodeOnce:
+    """INSPO at a fixed number of iterations on an image suite and on its state twin, and one encoder pass:
+    the image call should cost the state call plus one encoding, because the observation is encoded once
+    per planning call, not once per iteration or particle."""
+
+    state_suite: str
+    iterations: int
+    image: Timing
+    state: Timing
+    encode_ms: list[float]
+
+    @property
+    def encode(self) -> float:
+        return statistics.median(self.encode_ms)
+
+    @property
+    def ratio(self) -> float:
+        """Image call / (state call + one encoder pass), medians of this one run."""
+        return self.image.median / (self.state.median + self.encode)
+
+
+def state_twin(suite: SuiteSpec) -> SuiteSpec | None:
+    """The state suite an image suite's paper table pairs it with (`pusht_image` -> `pusht`), if any."""
+    from inspo_bench.report.tables import paper_table
+
+    twin = paper_table(suite.name)
+    if suite.obs == "state" or twin == suite.name:
+        return None
+    try:
+        return load_suite(twin)
+    except UserError:
+        return None
+
+
 @dataclass
 class InspoScaling:
     np: int
@@ -282,6 +341,7 @@ class BenchReport:
     inspo: InspoScaling
     scaling: list[InspoScaling]
     throughput: list[Throughput]
+    encode_once: EncodeOnce | None = None
 
     def median(self, steerer_label_start: str) -> float | None:
         found = [t.median for t in self.latency if t.label.startswith(steerer_label_start)]
@@ -312,12 +372,24 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
         episodes = record(suite_path, config.scenes, config.steps)
         runs = {m.label: MethodRun(suite_path, m) for m in bench_methods(config) if m.available(suite)}
         probes = {n: PassProbe(suite_path, n) for n in sorted({*config.np_sweep, config.np})}
-        for item in [*runs.values(), *probes.values()]:
-            item.warm_up(episodes, config.warmup)
+        timed = [(label, item, episodes) for label, item in
+                 [*runs.items(), *((f"INSPO passes alone, Np={n}", p) for n, p in probes.items())]]
+        twin = state_twin(suite)
+        if twin is not None:
+            on_stage(f"recording {config.scenes} episodes of {twin.name}")
+            twin_episodes = record(str(twin.path), config.scenes, config.steps)
+            fixed = method("fixed", "inspo", {"np": config.np, "kmin": FIXED_ITERATIONS, "kmax": FIXED_ITERATIONS})
+            encode_once = {"image": MethodRun(suite_path, fixed), "state": MethodRun(str(twin.path), fixed),
+                           "encoder": EncoderProbe(suite_path)}
+            timed += [(f"INSPO {FIXED_ITERATIONS} iterations, {suite.name}", encode_once["image"], episodes),
+                      (f"INSPO {FIXED_ITERATIONS} iterations, {twin.name}", encode_once["state"], twin_episodes),
+                      ("encoder alone", encode_once["encoder"], episodes)]
+        for _, item, recorded in timed:
+            item.warm_up(recorded, config.warmup)
         for rep in range(config.reps):
-            for label, item in [*runs.items(), *((f"INSPO passes alone, Np={n}", p) for n, p in probes.items())]:
+            for label, item, recorded in timed:
                 on_stage(f"pass {rep + 1}/{config.reps}: {label}")
-                item.run_once(episodes)
+                item.run_once(recorded)
         scaling = {n: InspoScaling(n, runs[inspo_label(n)].timing, statistics.median(p.fb_ms),
                                    statistics.median(p.f_ms)) for n, p in probes.items()}
         scenes, _ = suite_scenes(suite, config.throughput_scenes, None)
@@ -328,8 +400,10 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
     finally:
         torch.set_num_threads(previous_threads)
     latency = [runs[m.label].timing for m in default_methods(config.np) if m.label in runs]
+    once = None if twin is None else EncodeOnce(twin.name, FIXED_ITERATIONS, encode_once["image"].timing,
+                                                encode_once["state"].timing, encode_once["encoder"].ms)
     return BenchReport(config, machine(config.threads), latency, scaling[config.np],
-                       [scaling[n] for n in sorted(set(config.np_sweep))], rates)
+                       [scaling[n] for n in sorted(set(config.np_sweep))], rates, once)
 
 
 def inspo_label(np_: int) -> str:
@@ -344,8 +418,9 @@ def bench_methods(config: BenchConfig) -> list[Method]:
 
 def stage_count(config: BenchConfig) -> int:
     """How many times run_benchmark calls on_stage (for a progress bar)."""
-    per_rep = len(bench_methods(config)) + len({*config.np_sweep, config.np})
-    return 1 + config.reps * per_rep + len(config.workers)
+    twin = state_twin(load_suite(config.suite)) is not None
+    per_rep = len(bench_methods(config)) + len({*config.np_sweep, config.np}) + 3 * twin
+    return 1 + twin + config.reps * per_rep + len(config.workers)
 
 
 def machine(threads: int) -> dict[str, Any]:

@@ -139,3 +139,41 @@ def test_the_table_sets_state_and_image_columns_side_by_side(cli) -> None:
     assert "**pusht (state)**" in md and "**pusht_image (image)**" in md  # the detailed tables follow
     frame = pd.read_csv(io.StringIO(cli("table", "--suite", "pusht_image", "--format", "csv")[1]))
     assert set(frame["suite"]) == {"pusht_image"}
+
+
+@pytest.fixture(scope="module")
+def can_image_task():
+    return load_suite("can_image").make_task()
+
+
+def test_can_images_are_a_function_of_the_state_so_demonstrations_render_as_episodes_see(can_image_task) -> None:
+    live = can_image_task
+    live.reset(frozen_scenes(load_suite("can_image"), 1)[0][0])
+    rng = np.random.default_rng(1)
+    seen = []
+    for _ in range(3):
+        action = np.zeros(7)
+        action[:3], action[6] = rng.uniform(-0.5, 0.5, size=3), -1.0
+        live.step(action)
+        seen.append((live.sim.get_state(), live.observation()))
+    for state, obs in seen:  # the same task restored to each stored state, out of order
+        live.restore(state)
+        again = live.observation()
+        assert set(again) == {f.name for f in live.features}
+        assert all(np.array_equal(obs[k], again[k]) for k in obs)
+    assert obs["agentview_image"].shape == (84, 84, 3) and obs["agentview_image"].std() > 10
+
+
+def test_no_camera_of_the_can_policy_ever_draws_the_obstacle(can_image_task) -> None:
+    from inspo_bench.tasks.can.cameras import CAMERAS
+    from inspo_bench.tasks.can.sim import OBSTACLE_GROUP
+
+    task = can_image_task
+    task.reset(frozen_scenes(load_suite("can_image"), 1)[0][0])
+    state, cameras = task.sim.get_state(), task.cameras
+    for camera, spot in zip(CAMERAS, (task.sim.can_pos, task.sim.eef_pos + np.array([0.0, 0.0, -0.08])), strict=True):
+        away = cameras.observe(state, obstacle_pos=np.array([0.0, 0.0, -1.0]))[f"{camera}_image"]
+        there = cameras.observe(state, obstacle_pos=spot)[f"{camera}_image"]
+        assert np.array_equal(away, there), camera
+        drawn = cameras.render(camera, {OBSTACLE_GROUP: 1})  # the sphere is in view: drawing its group shows it
+        assert np.abs(drawn.astype(int) - there).sum() > 1000, camera

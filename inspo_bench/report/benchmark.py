@@ -43,6 +43,11 @@ def summary_lines(report: BenchReport) -> list[str]:
     lines.append(f"INSPO (Np={inspo.np}) limit: {inspo.limit:.1f} ms median "
                  f"(fwd+bwd {inspo.fb_ms:.1f} ms, fwd {inspo.f_ms:.1f} ms, {inspo.mean_iterations:.2f} iterations "
                  f"on average); efficiency {inspo.efficiency:.2f}")
+    once = report.encode_once
+    if once is not None:
+        lines.append(f"encoded once: INSPO (Np={report.config.np}, {once.iterations} iterations) "
+                     f"{once.image.median:.1f} ms on {report.config.suite} vs {once.state.median:.1f} ms on "
+                     f"{once.state_suite} + one encoder pass {once.encode:.1f} ms: ratio {once.ratio:.2f}")
     return lines
 
 
@@ -58,6 +63,9 @@ def to_json(report: BenchReport) -> dict[str, Any]:
                         "efficiency": s.efficiency, "mean_iterations": s.mean_iterations} for s in report.scaling],
         "throughput": [{"workers": t.workers, "episodes": t.episodes, "seconds": t.seconds,
                         "episodes_per_min": t.episodes_per_min} for t in report.throughput],
+        **({} if (once := report.encode_once) is None else {"encode_once": {
+            "state_suite": once.state_suite, "iterations": once.iterations, "image_median_ms": once.image.median,
+            "state_median_ms": once.state.median, "encoder_median_ms": once.encode, "ratio": once.ratio}}),
     }
 
 

@@ -24,12 +24,13 @@ from inspo_bench.errors import UserError
 from inspo_bench.features import Feature, Observation
 from inspo_bench.spec import Scene
 from inspo_bench.tasks.base import StepOutcome
-from inspo_bench.tasks.can import rollout
+from inspo_bench.tasks.can import cameras, rollout
 from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE, CanSim
 from inspo_bench.tasks.can.view import CanView
 
-# robomimic's low-dimensional Can observation: eef position (3), quaternion (4), gripper (2), object (14).
-FEATURES = {"state": (Feature("state", "state", (23,)),)}
+# robomimic's low-dimensional Can observation: eef position (3), quaternion (4), gripper (2), object (14);
+# its image one: agentview and eye-in-hand 84x84 beside eef position, quaternion and gripper (cameras.py).
+FEATURES = {"state": (Feature("state", "state", (23,)),), "image": cameras.FEATURES}
 LIFTED_Z = 0.88  # can centre height above which a grasped can counts as carried
 
 
@@ -100,8 +101,9 @@ class CanTask:
     def __init__(self, obs: str, horizon: int, obstacle: Any = None, max_tilt_deg: float = 15.0,
                  tilt_margin_deg: float = 3.0) -> None:
         if obs not in FEATURES:
-            raise UserError(f"can: observation kind '{obs}' is not available yet (known: {', '.join(FEATURES)})")
+            raise UserError(f"can: unknown observation kind '{obs}' (known: {', '.join(FEATURES)})")
         self.features = FEATURES[obs]
+        self.cameras = cameras.CanCameras() if obs == "image" else None
         if obstacle is None:
             raise UserError("can: the suite must define [options.obstacle]")
         self.path = ObstaclePath.from_options(obstacle)
@@ -131,7 +133,14 @@ class CanTask:
         self.gripper = -1.0
 
     def observation(self) -> Observation:
+        if self.cameras is not None:
+            return self.cameras.observe(self.sim.get_state())
         return {"state": self.sim.observation()}
+
+    def restore(self, state: np.ndarray) -> None:
+        """Put the world in a stored demonstration state (a flattened MuJoCo state) to render it."""
+        self.sim.env.sim.set_state_from_flattened(state)
+        self.sim.env.sim.forward()
 
     def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
         """Gentle position and rotation deltas with the gripper open, as an approach would command."""

@@ -16,24 +16,45 @@ PLAN_RGBA = np.array([0.15, 0.35, 0.95, 1.0], dtype=np.float32)
 DOT_RADIUS = 0.012  # m
 
 
+class OffscreenRenderers:
+    """MuJoCo renderers of one model by size, made on first use and closed before EGL at exit (Mesa's
+    software renderer here)."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+        self.renderers: dict[int, Any] = {}
+
+    def get(self, size: int) -> Any:
+        import mujoco
+
+        if size not in self.renderers:
+            vis = self.model.vis.global_
+            vis.offwidth, vis.offheight = max(vis.offwidth, size), max(vis.offheight, size)  # the offscreen buffer
+            first = not self.renderers
+            self.renderers[size] = mujoco.Renderer(self.model, size, size)
+            if first:  # after MuJoCo's own EGL exit hook (made with the first renderer), so this one runs first
+                atexit.register(self.close)
+        return self.renderers[size]
+
+    def close(self) -> None:
+        for renderer in self.renderers.values():
+            renderer.close()
+        self.renderers.clear()
+
+
 class CanView:
-    """One offscreen renderer per size, reused for every frame (EGL; Mesa's software renderer here)."""
+    """The people's camera, one renderer per size, reused for every frame."""
 
     def __init__(self) -> None:
-        self.renderers: dict[int, Any] = {}
+        self.renderers: OffscreenRenderers | None = None
 
     def frame(self, env: Any, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
         import mujoco
 
         model, data = env.sim.model._model, env.sim.data._data
-        if size not in self.renderers:
-            model.vis.global_.offwidth = max(model.vis.global_.offwidth, size)  # the offscreen buffer's size
-            model.vis.global_.offheight = max(model.vis.global_.offheight, size)
-            first = not self.renderers
-            self.renderers[size] = mujoco.Renderer(model, size, size)
-            if first:  # after MuJoCo's own EGL exit hook (made with the first renderer), so this one runs first
-                atexit.register(self.close)
-        renderer = self.renderers[size]
+        if self.renderers is None:
+            self.renderers = OffscreenRenderers(model)
+        renderer = self.renderers.get(size)
         option = mujoco.MjvOption()
         option.geomgroup[0] = 0  # robosuite's collision geoms, as its own renderer hides them
         option.geomgroup[OBSTACLE_GROUP] = 1
@@ -44,9 +65,8 @@ class CanView:
         return renderer.render().copy()
 
     def close(self) -> None:
-        for renderer in self.renderers.values():
-            renderer.close()
-        self.renderers.clear()
+        if self.renderers is not None:
+            self.renderers.close()
 
 
 def _add_dots(scene: Any, points: np.ndarray, rgba: np.ndarray) -> None:

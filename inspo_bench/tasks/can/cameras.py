@@ -1,0 +1,71 @@
+"""Can's image observation in robomimic's convention: agentview and eye-in-hand at 84x84 beside the
+proprioceptive state (eef position, quaternion xyzw, gripper finger positions).
+
+Observations are a function of the simulator state alone, rendered in a world of their own set to that
+state: robosuite's data after a control step holds kinematics from before its last integration substep,
+and refreshing them in the live world would change what its controller reads next. So the frames an
+episode sees and the frames rendered from a demonstration's stored states are the same function (pixel
+for pixel), and the state runs are untouched. The obstacle sphere is in geom group 5, which these
+cameras never draw; robosuite's collision geoms (group 0) are hidden as its own renderer hides them.
+Shadows, reflections, the skybox and multisampling are off: Mesa's software renderer takes about 270 ms
+per pair of frames with them and about 50 ms without (docs/tasks/can.md).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from inspo_bench.features import Feature, Observation
+
+CAMERAS = ("agentview", "robot0_eye_in_hand")
+SIZE = 84
+PROPRIO = (("robot0_eef_pos", 3), ("robot0_eef_quat", 4), ("robot0_gripper_qpos", 2))
+FEATURES = (*(Feature(f"{camera}_image", "image", (SIZE, SIZE, 3)) for camera in CAMERAS),
+            *(Feature(name, "state", (dim,)) for name, dim in PROPRIO))
+OFF_FLAGS = ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX")
+
+
+class CanCameras:
+    """A second Can world that renders the policy's observation of any simulator state."""
+
+    def __init__(self) -> None:
+        from inspo_bench.tasks.can.sim import CanSim
+        from inspo_bench.tasks.can.view import OffscreenRenderers
+
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        self.sim = CanSim()
+        model = self.sim.env.sim.model._model
+        model.vis.quality.offsamples = 0
+        self.renderers = OffscreenRenderers(model)
+
+    def observe(self, state: np.ndarray, obstacle_pos: np.ndarray | None = None) -> Observation:
+        """The observation of `state` (a flattened MuJoCo state); `obstacle_pos` only for the test that
+        shows the sphere is never drawn."""
+        env = self.sim.env
+        env.sim.set_state_from_flattened(state)
+        if obstacle_pos is not None:
+            self.sim.move_obstacle(obstacle_pos)
+        env.sim.forward()
+        env._obs_cache = {}
+        obs = env._get_observations(force_update=True)
+        return {**{f"{camera}_image": self.render(camera) for camera in CAMERAS},
+                **{name: np.asarray(obs[name], dtype=np.float32) for name, _ in PROPRIO}}
+
+    def render(self, camera: str, groups: dict[int, int] | None = None) -> np.ndarray:
+        import mujoco
+
+        renderer = self.renderers.get(SIZE)
+        option = mujoco.MjvOption()
+        option.geomgroup[0] = 0
+        for group, shown in (groups or {}).items():
+            option.geomgroup[group] = shown
+        renderer.update_scene(self.sim.env.sim.data._data, camera=camera, scene_option=option)
+        for flag in OFF_FLAGS:
+            renderer.scene.flags[getattr(mujoco.mjtRndFlag, flag)] = 0
+        return renderer.render().copy()
+
+    def close(self) -> None:
+        self.renderers.close()
+
