@@ -195,6 +195,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
             "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
             "_order": getattr(steerer_info(run["steerer"]), "order", 9),
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
+            "param_base": param_label(run["steerer"], run["params"]),
             "variant": "", "variant_default": True,
             "n": n, "failed": int(eps["run_id"].isin(ids).sum()) - n,
             "score": float(group["score"].mean()), "score_sd": float(group["score"].std(ddof=1)) if n > 1 else 0.0,
@@ -279,19 +280,23 @@ def display_rows(frame: pd.DataFrame, score_label: str,
 
 def side_by_side(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list[list[str]]] | None:
     """The paper's layout for one task and scene set: Method, NFE, Param., then Score, CR%, Time and Viol. per
-    observation kind (State | Image), each row's nominal in parentheses; None unless two kinds have runs."""
+    observation kind (State | Image), each row's nominal in parentheses; None unless two kinds have runs.
+    Rows at the suite's default settings only (a variant, e.g. `max_radius=0`, stays in the detailed tables)."""
     kinds = [k for k in OBS_GROUPS if k in set(frame["obs"])]
     if len(kinds) < 2:
         return None
-    keys = ("method", "nfe", "param")
+    frame = frame[frame["variant_default"].astype(bool)]
+    keys = ("method", "nfe", "param_base")
     header = ["Method", "NFE", "Param."] + [f"{k.title()} {col}" for k in kinds
                                              for col in (score_label, "CR%", "Time [s]", "Viol.")]
-    cells: dict[tuple[Any, ...], dict[str, list[str]]] = {}
+    cells: dict[tuple[Any, ...], dict[str, tuple[int, list[str]]]] = {}
     for _, r in frame.iterrows():
         score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
-        cells.setdefault(tuple(r[k] for k in keys), {})[r["obs"]] = [
-            score, f"{r['cr']:.0f}", f"{r['time_mean']:.3f} ± {r['time_std']:.3f}", f"{r['viol']:.2f}"]
-    body = [[str(v) for v in key] + [c for k in kinds for c in found.get(k, ["--"] * 4)]
+        found = cells.setdefault(tuple(r[k] for k in keys), {})
+        if r["obs"] not in found or found[r["obs"]][0] < r["run_id"]:  # the newest run of a setting
+            time_cell = f"{r['time_mean']:.3f} ± {r['time_std']:.3f}"
+            found[r["obs"]] = (int(r["run_id"]), [score, f"{r['cr']:.0f}", time_cell, f"{r['viol']:.2f}"])
+    body = [[str(v) for v in key] + [c for k in kinds for c in (found[k][1] if k in found else ["--"] * 4)]
             for key, found in cells.items()]
     return header, body
 
