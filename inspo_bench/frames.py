@@ -67,9 +67,16 @@ def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[s
         return None
 
 
+def check_renderable(suite: SuiteSpec) -> None:
+    if suite.obs == "state":
+        raise UserError(f"suite '{suite.name}' observes state vectors, which the demonstrations already hold; "
+                        f"render an image suite (e.g. {suite.name}_image)")
+
+
 def render_demos(suite: SuiteSpec, dataset: Path, digest: str, workers: int = 2,
                  on_progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Render every stored state of `dataset` as `suite` observes it; returns the cache's meta record."""
+    check_renderable(suite)
     task = suite.make_task()
     if not callable(getattr(task, "restore", None)):
         raise UserError(f"task '{suite.task}' cannot restore a stored state, so its demonstrations cannot be rendered")

@@ -78,8 +78,10 @@ def test_schema_messages_name_the_field(tmp_path: Path, key: str, line: str, mes
         load_suite(str(path))
 
 
+# Not --scene-seed: a valid seed generates a scene set of its own (any size, so --scenes 51 is no error) and
+# then plays it; its bad values are checked in test_cli_errors.py.
 FLAGS = ["--np", "--kmin", "--kmax", "--eta", "--lambda-reg", "--lambda-c", "--n", "--w", "--smooth", "--relin",
-         "--nfe", "--fallback", "--workers", "--scene-seed", "--param"]
+         "--nfe", "--fallback", "--workers", "--param"]
 FLAG_VALUES = st.one_of(VALUES, st.lists(st.integers(-5, 64).map(str), min_size=1, max_size=3).map(",".join),
                         st.sampled_from(["np=3", "k", "=", "eta=abc", "least-violating", "closest"]))
 

@@ -177,3 +177,13 @@ def test_no_camera_of_the_can_policy_ever_draws_the_obstacle(can_image_task) -> 
         assert np.array_equal(away, there), camera
         drawn = cameras.render(camera, {OBSTACLE_GROUP: 1})  # the sphere is in view: drawing its group shows it
         assert np.abs(drawn.astype(int) - there).sum() > 1000, camera
+
+
+def test_an_image_suite_is_benchmarked_against_its_state_twin() -> None:
+    from inspo_bench.bench import state_twin
+    from inspo_bench.report.tables import paper_table
+
+    assert state_twin(load_suite("pusht_image")).name == "pusht"
+    assert state_twin(load_suite("can_image")).name == "can"
+    assert state_twin(load_suite("pusht")) is None
+    assert paper_table("pusht_image") == "pusht" and paper_table("smoke") == "smoke"

@@ -185,6 +185,7 @@ def render_demos(
     """Render the demonstrations' stored states as the suite observes them, into the frame cache."""
     import hashlib
 
+    from inspo_bench.frames import check_renderable
     from inspo_bench.frames import render_demos as render
     from inspo_bench.policies.train import DATA_DIR
     from inspo_bench.spec import load_suite
@@ -192,6 +193,7 @@ def render_demos(
     if workers < 1:
         raise UserError("--workers must be at least 1")
     spec = load_suite(suite)
+    check_renderable(spec)
     path = Path(dataset) if dataset else DATA_DIR / f"{spec.task}_demos.npz"
     if not path.is_file():
         raise UserError(f"dataset {path} does not exist")
