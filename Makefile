@@ -96,13 +96,21 @@ demo-frames: install
 	$(BENCH) render-demos --suite pusht_image --workers 2
 	$(BENCH) render-demos --suite can_image --workers 2
 
-# Retrain the shipped Push-T image policies (60 minutes each, side by side with one thread each).
+# Retrain the shipped Push-T image policies: 60 minutes, then 50 more from that checkpoint (a fresh
+# cosine), each pair side by side with one thread each (about 2 h in all).
+STAGE1 := results/ckpt_stage1
 policies-pusht-image: install
 	$(BENCH) render-demos --suite pusht_image --workers 2
 	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy drifting --minutes 60 --eval-every 1000 \
-	  --eval-episodes 5 --final-episodes 20 > results/train_pusht_image_drifting.log 2>&1 & \
+	  --eval-episodes 5 --final-episodes 20 --out $(STAGE1)/pusht_image_drifting.pt > results/train_pusht_image_drifting.log 2>&1 & \
 	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 60 \
-	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 > results/train_pusht_image_diffusion.log 2>&1 & wait
+	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --out $(STAGE1)/pusht_image_diffusion.pt \
+	  > results/train_pusht_image_diffusion.log 2>&1 & wait
+	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy drifting --minutes 50 --lr 2e-4 --eval-every 1000 \
+	  --eval-episodes 5 --final-episodes 20 --init $(STAGE1)/pusht_image_drifting.pt > results/train_pusht_image_drifting2.log 2>&1 & \
+	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 50 \
+	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --init $(STAGE1)/pusht_image_diffusion.pt \
+	  > results/train_pusht_image_diffusion2.log 2>&1 & wait
 
 # The Image column group of Table I: every method and setting on the 50 Push-T scenes through the image
 # policies; `table --suite pusht` then shows State | Image side by side.

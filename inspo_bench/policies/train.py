@@ -115,7 +115,8 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
     net.load_state_dict(data["state_dict"])
     card_path = path.with_suffix(".card.json")
     card = json.loads(card_path.read_text()) if card_path.exists() else {}
-    record = {"checkpoint": path.name, "sha256": digest, "steps": card.get("steps"), "seconds": card.get("seconds"),
+    record = {"checkpoint": path.name, "sha256": digest, "command": card.get("command"), "steps": card.get("steps"),
+              "seconds": card.get("seconds"),
               "data_sha256": card.get("data", {}).get("sha256"), "init": card.get("init")}
     return record, MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"])
 
