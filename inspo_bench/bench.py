@@ -209,8 +209,8 @@ FIXED_ITERATIONS = 10  # every call of the encode-once comparison runs exactly t
 class EncoderProbe:
     """The policy's observation encoding alone, once per recorded context (what a planning call adds)."""
 
-    def __init__(self, suite_path: str) -> None:
-        self.worker = Worker(Recipe(suite_path, "none", {}))
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
         self.ms: list[float] = []
 
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
@@ -220,7 +220,7 @@ class EncoderProbe:
     def _encode(self, ctx: PlanContext) -> float:
         tic = time.perf_counter()
         with torch.no_grad():
-            self.worker.policy.encode(ctx.obs)
+            self.policy.encode(ctx.obs)
         return time.perf_counter() - tic
 
     def run_once(self, episodes: list[RecordedEpisode]) -> None:
@@ -379,8 +379,9 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
             on_stage(f"recording {config.scenes} episodes of {twin.name}")
             twin_episodes = record(str(twin.path), config.scenes, config.steps)
             fixed = method("fixed", "inspo", {"np": config.np, "kmin": FIXED_ITERATIONS, "kmax": FIXED_ITERATIONS})
-            encode_once = {"image": MethodRun(suite_path, fixed), "state": MethodRun(str(twin.path), fixed),
-                           "encoder": EncoderProbe(suite_path)}
+            image_run = MethodRun(suite_path, fixed)
+            encode_once = {"image": image_run, "state": MethodRun(str(twin.path), fixed),
+                           "encoder": EncoderProbe(image_run.worker.policy)}
             timed += [(f"INSPO {FIXED_ITERATIONS} iterations, {suite.name}", encode_once["image"], episodes),
                       (f"INSPO {FIXED_ITERATIONS} iterations, {twin.name}", encode_once["state"], twin_episodes),
                       ("encoder alone", encode_once["encoder"], episodes)]

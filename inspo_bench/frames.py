@@ -9,6 +9,7 @@ training frame is exactly what the policy sees during evaluation. One .npy per f
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -73,10 +74,14 @@ def check_renderable(suite: SuiteSpec) -> None:
                         f"render an image suite (e.g. {suite.name}_image)")
 
 
-def render_demos(suite: SuiteSpec, dataset: Path, digest: str, workers: int = 2,
+def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
                  on_progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Render every stored state of `dataset` as `suite` observes it; returns the cache's meta record."""
     check_renderable(suite)
+    try:
+        digest = hashlib.sha256(dataset.read_bytes()).hexdigest()
+    except OSError as exc:
+        raise UserError(f"dataset {dataset} cannot be read: {exc.strerror}") from None
     task = suite.make_task()
     if not callable(getattr(task, "restore", None)):
         raise UserError(f"task '{suite.task}' cannot restore a stored state, so its demonstrations cannot be rendered")
@@ -121,7 +126,7 @@ def demo_frames(suite: SuiteSpec, features: Sequence[Feature], dataset: Path, di
     """The suite's observation of every dataset row, rendered first if the cache lacks it."""
     found = cached(suite, features, digest)
     if found is None:
-        render_demos(suite, dataset, digest, workers)
+        render_demos(suite, dataset, workers)
         found = cached(suite, features, digest)
     if found is None:
         raise UserError(f"rendered demonstration frames in {cache_dir(suite, digest)} could not be read back")

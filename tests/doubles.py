@@ -107,4 +107,3 @@ class CrashOncePolicy(ToyPolicy):
 
 def crash_once_policy(suite: SuiteSpec) -> CrashOncePolicy:
     return CrashOncePolicy(suite)
-

@@ -172,8 +172,10 @@ def test_no_camera_of_the_can_policy_ever_draws_the_obstacle(can_image_task) -> 
     task.reset(frozen_scenes(load_suite("can_image"), 1)[0][0])
     state, cameras = task.sim.get_state(), task.cameras
     for camera, spot in zip(CAMERAS, (task.sim.can_pos, task.sim.eef_pos + np.array([0.0, 0.0, -0.08])), strict=True):
-        away = cameras.observe(state, obstacle_pos=np.array([0.0, 0.0, -1.0]))[f"{camera}_image"]
-        there = cameras.observe(state, obstacle_pos=spot)[f"{camera}_image"]
+        cameras.sim.move_obstacle(np.array([0.0, 0.0, -1.0]))
+        away = cameras.observe(state)[f"{camera}_image"]
+        cameras.sim.move_obstacle(spot)
+        there = cameras.observe(state)[f"{camera}_image"]
         assert np.array_equal(away, there), camera
         drawn = cameras.render(camera, {OBSTACLE_GROUP: 1})  # the sphere is in view: drawing its group shows it
         assert np.abs(drawn.astype(int) - there).sum() > 1000, camera

@@ -183,24 +183,21 @@ def render_demos(
     workers: Annotated[int, typer.Option("--workers", help="Rendering processes.")] = 2,
 ) -> None:
     """Render the demonstrations' stored states as the suite observes them, into the frame cache."""
-    import hashlib
-
     from inspo_bench.frames import check_renderable
     from inspo_bench.frames import render_demos as render
-    from inspo_bench.policies.train import DATA_DIR
+    from inspo_bench.policies.train import dataset_path
     from inspo_bench.spec import load_suite
 
     if workers < 1:
         raise UserError("--workers must be at least 1")
     spec = load_suite(suite)
     check_renderable(spec)
-    path = Path(dataset) if dataset else DATA_DIR / f"{spec.task}_demos.npz"
+    path = dataset_path(spec.task, dataset)
     if not path.is_file():
         raise UserError(f"dataset {path} does not exist")
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
     with progress_bar() as progress:
         bar = progress.add_task(f"render {spec.name}", total=None, info="")
-        meta = render(spec, path, digest, workers, lambda done, total: progress.update(bar, completed=done,
+        meta = render(spec, path, workers, lambda done, total: progress.update(bar, completed=done,
                                                                                         total=total))
     out.print(f"{meta['frames']} frames of {meta['features']} in {meta['seconds']:.0f} s ({meta['frames_per_s']:.0f} "
               f"frames/s, {workers} workers), {meta['bytes'] / 1e6:.0f} MB")

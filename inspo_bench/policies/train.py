@@ -33,6 +33,11 @@ from inspo_bench.policies.vision import EncoderConfig
 from inspo_bench.spec import Scene, SuiteSpec, derive_seed, load_suite
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+def dataset_path(task: str, given: str = "") -> Path:
+    """The demonstrations a training run (or rendering) reads: the given file, else the task's shipped one."""
+    return Path(given) if given else DATA_DIR / f"{task}_demos.npz"
+
+
 DEFAULT_CROP = {96: 84, 84: 76}  # image side -> random-crop side: Diffusion Policy's Push-T, robomimic's 84 px
 
 
@@ -165,7 +170,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
     suite_name = f"{cfg.task}" if cfg.obs == "state" else f"{cfg.task}_{cfg.obs}"
     suite = load_suite(suite_name)
     hz = suite.horizons
-    dataset = Path(cfg.dataset) if cfg.dataset else DATA_DIR / f"{cfg.task}_demos.npz"
+    dataset = dataset_path(cfg.task, cfg.dataset)
     windows = load_windows(dataset, hz.observe, hz.predict)
     torch.manual_seed(cfg.seed)
     spec = PolicySpec(suite.make_task().features, hz.observe, hz.predict, windows.actions.shape[-1])

@@ -17,7 +17,6 @@ from typing import Any
 import torch
 from torch import nn
 
-from inspo_bench.features import Feature
 from inspo_bench.policies.nets import ConditionalUnet1D
 
 
@@ -129,11 +128,3 @@ class VisionUnet(nn.Module):
     def forward(self, x: torch.Tensor, timestep: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         return self.unet(x, timestep, cond)
 
-
-def image_features(features: tuple[Feature, ...]) -> list[Feature]:
-    return [f for f in features if f.kind == "image"]
-
-
-def encoded_dim(features: tuple[Feature, ...], config: EncoderConfig) -> int:
-    """Condition size per observed step: each image's features, then the state features."""
-    return sum(config.out_dim if f.kind == "image" else f.shape[0] for f in features)

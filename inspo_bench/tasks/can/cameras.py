@@ -18,6 +18,8 @@ import os
 import numpy as np
 
 from inspo_bench.features import Feature, Observation
+from inspo_bench.tasks.can.sim import CanSim
+from inspo_bench.tasks.can.view import OffscreenRenderers, scene_option
 
 CAMERAS = ("agentview", "robot0_eye_in_hand")
 SIZE = 84
@@ -31,22 +33,16 @@ class CanCameras:
     """A second Can world that renders the policy's observation of any simulator state."""
 
     def __init__(self) -> None:
-        from inspo_bench.tasks.can.sim import CanSim
-        from inspo_bench.tasks.can.view import OffscreenRenderers
-
         os.environ.setdefault("MUJOCO_GL", "egl")
         self.sim = CanSim()
         model = self.sim.env.sim.model._model
         model.vis.quality.offsamples = 0
         self.renderers = OffscreenRenderers(model)
 
-    def observe(self, state: np.ndarray, obstacle_pos: np.ndarray | None = None) -> Observation:
-        """The observation of `state` (a flattened MuJoCo state); `obstacle_pos` only for the test that
-        shows the sphere is never drawn."""
+    def observe(self, state: np.ndarray) -> Observation:
+        """The observation of `state` (a flattened MuJoCo state; the obstacle's mocap pose is not part of it)."""
         env = self.sim.env
         env.sim.set_state_from_flattened(state)
-        if obstacle_pos is not None:
-            self.sim.move_obstacle(obstacle_pos)
         env.sim.forward()
         env._obs_cache = {}
         obs = env._get_observations(force_update=True)
@@ -57,15 +53,7 @@ class CanCameras:
         import mujoco
 
         renderer = self.renderers.get(SIZE)
-        option = mujoco.MjvOption()
-        option.geomgroup[0] = 0
-        for group, shown in (groups or {}).items():
-            option.geomgroup[group] = shown
-        renderer.update_scene(self.sim.env.sim.data._data, camera=camera, scene_option=option)
+        renderer.update_scene(self.sim.env.sim.data._data, camera=camera, scene_option=scene_option(groups))
         for flag in OFF_FLAGS:
             renderer.scene.flags[getattr(mujoco.mjtRndFlag, flag)] = 0
         return renderer.render().copy()
-
-    def close(self) -> None:
-        self.renderers.close()
-

@@ -42,6 +42,18 @@ class OffscreenRenderers:
         self.renderers.clear()
 
 
+def scene_option(shown: dict[int, int] | None = None) -> Any:
+    """MuJoCo's visual options with robosuite's collision geoms (group 0) hidden, as its own renderer hides
+    them, then the given geom groups switched on (1) or off (0)."""
+    import mujoco
+
+    option = mujoco.MjvOption()
+    option.geomgroup[0] = 0
+    for group, on in (shown or {}).items():
+        option.geomgroup[group] = on
+    return option
+
+
 class CanView:
     """The people's camera, one renderer per size, reused for every frame."""
 
@@ -49,24 +61,15 @@ class CanView:
         self.renderers: OffscreenRenderers | None = None
 
     def frame(self, env: Any, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
-        import mujoco
-
         model, data = env.sim.model._model, env.sim.data._data
         if self.renderers is None:
             self.renderers = OffscreenRenderers(model)
         renderer = self.renderers.get(size)
-        option = mujoco.MjvOption()
-        option.geomgroup[0] = 0  # robosuite's collision geoms, as its own renderer hides them
-        option.geomgroup[OBSTACLE_GROUP] = 1
-        renderer.update_scene(data, camera=CAMERA, scene_option=option)
+        renderer.update_scene(data, camera=CAMERA, scene_option=scene_option({OBSTACLE_GROUP: 1}))
         for points, rgba in ((executed, PATH_RGBA), (planned, PLAN_RGBA)):
             if points is not None:
                 _add_dots(renderer.scene, np.asarray(points).reshape(-1, np.asarray(points).shape[-1])[:, :3], rgba)
         return renderer.render().copy()
-
-    def close(self) -> None:
-        if self.renderers is not None:
-            self.renderers.close()
 
 
 def _add_dots(scene: Any, points: np.ndarray, rgba: np.ndarray) -> None:
