@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sqlite3
+import sys
 from pathlib import Path
 
 import pytest
@@ -105,3 +106,9 @@ def test_locked_database_is_one_line_and_exit_2(cli, isolated: Path, monkeypatch
         holder.rollback()
         holder.close()
     assert code == 2 and "locked" in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_progress_in_a_log_file_is_plain_lines(cli, isolated: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(sys.modules["inspo_bench.cli.app"], "LOG_EVERY_S", 0.0)
+    code, _, err = cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2")
+    assert code == 0 and ": 1/2  " in err and ": 2/2  " in err

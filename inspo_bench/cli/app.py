@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import sys
-from typing import Annotated
+import time
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -11,6 +12,7 @@ from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
+    TaskID,
     TextColumn,
     TimeElapsedColumn,
     TimeRemainingColumn,
@@ -29,10 +31,40 @@ DbOption = Annotated[str | None, typer.Option("--db", help="SQLAlchemy URL (defa
                                                             "sqlite:///results/inspo.db).")]
 
 
+LOG_EVERY_S = 30.0  # a progress line this often when stderr is a log file, not a terminal
+
+
+class LoggedProgress(Progress):
+    """A rich progress bar on a terminal; in a log file (background jobs) a plain line every LOG_EVERY_S
+    seconds instead, since a bar that cannot redraw shows nothing until it ends."""
+
+    def __init__(self, *columns: Any, **kwargs: Any) -> None:
+        super().__init__(*columns, **kwargs)
+        self._logged_at = time.monotonic()
+
+    def update(self, task_id: TaskID, **kwargs: Any) -> None:
+        super().update(task_id, **kwargs)
+        self._log_line(task_id)
+
+    def advance(self, task_id: TaskID, advance: float = 1) -> None:
+        super().advance(task_id, advance)
+        self._log_line(task_id)
+
+    def _log_line(self, task_id: TaskID) -> None:
+        now = time.monotonic()
+        if self.console.is_terminal or now - self._logged_at < LOG_EVERY_S:
+            return
+        self._logged_at = now
+        task = self._tasks[task_id]
+        done = f"{task.completed:.0f}" + (f"/{task.total:.0f}" if task.total else "")
+        self.console.print(f"{task.description}: {done}  {task.elapsed or 0:.0f} s  {task.fields.get('info', '')}",
+                           highlight=False)
+
+
 def progress_bar() -> Progress:
-    return Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[info]}"),
-                    console=err, transient=False)
+    return LoggedProgress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                          TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[info]}"),
+                          console=err, transient=False)
 
 
 def print_table(title: str, header: list[str], body: list[list[str]]) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -154,10 +153,10 @@ def train(
         last_eval["score"] = rec.get("eval_score", last_eval["score"])
         info = f"loss {rec['loss']:.4f}  {rec['samples_per_s']:.0f} obs/s  eval {last_eval['score']:.1f}"
         progress.update(bar, completed=rec["step"], info=info)
-        if not err.is_terminal and (rec["step"] % 100 == 0 or "eval_score" in rec):
+        if "eval_score" in rec and not err.is_terminal:
             err.print(f"step {rec['step']} {rec['seconds']:.0f}s {info}", highlight=False)
 
-    with progress if err.is_terminal else contextlib.nullcontext():
+    with progress:
         card = run_training(cfg, out_path, on_log)
     out.print(f"{card['checkpoint']}: {card['steps']} steps, {card['seconds']:.0f} s, {card['parameters']} params, "
               f"held-out score {card['heldout_score']['mean_task_score']:.1f} over "
