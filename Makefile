@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: lift-data demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -86,8 +86,15 @@ clean:
 # Can (robosuite): expert demonstrations, the rollout model's fit, and the 50 frozen trials.
 can-data: install
 	$(BENCH) demos can --episodes 200 --seed 0 --workers 2 --out inspo_bench/data/can_demos.npz
-	$(PY) -m inspo_bench.tasks.can.rollout
+	$(PY) -m inspo_bench.tasks.arm.rollout can
 	$(BENCH) scenes can --seed 0 --n 50 --workers 2 --format json > suites/can_scenes.json
+
+# Lift (robosuite, Table III): the paper's 55 expert demonstrations, the rollout fit, and the 50 frozen
+# trials (suite lift plays the first 10, lift50 all 50).
+lift-data: install
+	$(BENCH) demos lift --seed 0 --workers 2 --out inspo_bench/data/lift_demos.npz
+	$(PY) -m inspo_bench.tasks.arm.rollout lift
+	$(BENCH) scenes lift --seed 0 --n 50 --workers 2 --format json > suites/lift_scenes.json
 
 # Image observations (Tables I and II, Image columns). The demonstrations' stored states rendered as the
 # image suites observe them, into results/cache/demo_frames (never committed; Push-T about 1 min, 0.9 GB;

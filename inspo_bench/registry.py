@@ -13,7 +13,8 @@ from typing import Any
 
 from inspo_bench.errors import UserError
 
-TASK_PACKAGES = {"pusht": "inspo_bench.tasks.pusht:PACKAGE", "can": "inspo_bench.tasks.can:PACKAGE"}
+TASK_PACKAGES = {"pusht": "inspo_bench.tasks.pusht:PACKAGE", "can": "inspo_bench.tasks.can:PACKAGE",
+                 "lift": "inspo_bench.tasks.lift:PACKAGE"}
 STEERERS = {
     "none": "inspo_bench.steer.none:NoSteerer",
     "best_of_n": "inspo_bench.steer.best_of_n:BestOfNSteerer",

@@ -13,12 +13,13 @@ from scipy.spatial.transform import Rotation
 
 from inspo_bench.errors import UserError
 from inspo_bench.spec import Scene, load_suite
-from inspo_bench.tasks.can import rollout
+from inspo_bench.tasks.arm import rollout
+from inspo_bench.tasks.arm.obstacle import SphereKeepOut
 from inspo_bench.tasks.can.demos import demo_episode
 from inspo_bench.tasks.can.expert import GOAL_XY, CanExpert, Style, run_expert
 from inspo_bench.tasks.can.scenes import MAX_STEPS, NO_OBSTACLE, shared_sim
 from inspo_bench.tasks.can.sim import OBS_DIM
-from inspo_bench.tasks.can.task import CanTask, SphereKeepOut, UprightLimit
+from inspo_bench.tasks.can.task import CanTask, UprightLimit
 
 SCENE = Scene(0, 1, (0.1, -0.25, 0.4), ())
 
@@ -68,11 +69,11 @@ def test_executed_hits_are_violations_only_with_constraints_on(task: CanTask) ->
 
 def test_the_fitted_rollout_beats_a_cumulative_sum_and_is_differentiable(task: CanTask) -> None:
     """Measured here on the shipped demonstrations, then compared with what the fit recorded beside them."""
-    dataset = rollout.COEFFS_FILE.with_name("can_demos.npz")
-    fitted = rollout.prediction_error(dataset, rollout.load())
+    dataset = rollout.DATA_DIR / "can_demos.npz"
+    fitted = rollout.prediction_error(dataset, rollout.load("can"))
     naive = rollout.prediction_error(dataset, rollout.Coefficients(1.0, 0.0, 1.0, 0.0))  # cumulative sum
     assert fitted["mean_m"] < 0.25 * naive["mean_m"]
-    record = json.loads(rollout.COEFFS_FILE.read_text())["chunk_error"]
+    record = json.loads(rollout.coefficients_file("can").read_text())["chunk_error"]
     assert fitted["mean_m"] == pytest.approx(record["mean_m"], rel=1e-5)  # the recorded fit is the shipped one
     task.reset(SCENE)
     actions = torch.zeros(3, 16, 7, requires_grad=True)

@@ -165,8 +165,8 @@ def test_can_images_are_a_function_of_the_state_so_demonstrations_render_as_epis
 
 
 def test_no_camera_of_the_can_policy_ever_draws_the_obstacle(can_image_task) -> None:
+    from inspo_bench.tasks.arm.sim import OBSTACLE_GROUP
     from inspo_bench.tasks.can.cameras import CAMERAS
-    from inspo_bench.tasks.can.sim import OBSTACLE_GROUP
 
     task = can_image_task
     task.reset(frozen_scenes(load_suite("can_image"), 1)[0][0])

@@ -76,14 +76,18 @@ def _region_text(r: dict[str, Any]) -> str:
 @app.command()
 def demos(
     task: Annotated[str, typer.Argument(help="Task with a scripted expert, e.g. pusht.")],
-    episodes: Annotated[int, typer.Option("--episodes", help="Expert episodes to attempt.")] = 200,
+    episodes: Annotated[int | None, typer.Option("--episodes", help="Expert episodes to attempt (default: the "
+                                                 "task's, 200; Lift 55 as in the paper).")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Dataset seed (start states and expert noise).")] = 0,
     workers: Annotated[int, typer.Option("--workers", help="Processes.")] = 2,
     out_path: Annotated[Path | None, typer.Option("--out", help="npz path (default results/demos/...).")] = None,
 ) -> None:
     """Generate an expert demonstration dataset and report the expert's success rate."""
     from inspo_bench import demos as demo_lib
+    from inspo_bench.registry import task_package
 
+    if episodes is None:
+        episodes = task_package(task).demo_episodes
     demo_lib.check_request(task, episodes, workers)
     path = out_path or Path("results/demos") / f"{task}-{episodes}-seed{seed}.npz"
     stats = {"ok": 0, "n": 0}

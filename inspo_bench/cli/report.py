@@ -86,7 +86,11 @@ def _render(name: str, scene_set: str, group: Any, fmt: str, extra: tuple[str, .
     from inspo_bench.report import tables
 
     title = f"{name} ({group['obs'].iloc[0]}" + ("" if scene_set == "frozen" else f", {scene_set}") + ")"
-    header, body = tables.display_rows(group, tables.score_label(group["task"].iloc[0]), extra)
+    task = group["task"].iloc[0]
+    if tables.counted(task, group) and not extra:
+        header, body = tables.count_rows(group)
+    else:
+        header, body = tables.display_rows(group, tables.score_label(task), extra)
     return _emit(title, header, body, fmt, titled)
 
 

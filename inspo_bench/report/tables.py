@@ -59,6 +59,24 @@ def score_label(task: str) -> str:
         return "Score"
 
 
+def counted(task: str, frame: pd.DataFrame) -> bool:
+    """Whether a suite's rows read as counts, as the paper's Table III reports its 10 real trials: every run
+    has exactly the task package's `count_trials` episodes."""
+    try:
+        trials = registry.task_package(task).count_trials
+    except UserError:
+        return False
+    return bool(trials) and bool((frame["n"] == trials).all())
+
+
+def count_rows(frame: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    """Table III's layout: Method, # Success, # Collision (episodes with any violation), Time per control step."""
+    header = ["Method", "NFE", "Param.", "# Success", "# Collision", "Time [s]"]
+    body = [[r["method"], str(r["nfe"]), r["param"], f"{r['success']}/{r['n']}", f"{r['violated']}/{r['n']}",
+             f"{r['time_mean']:.3f} ± {r['time_std']:.3f}"] for _, r in frame.iterrows()]
+    return header, body
+
+
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """Wilson score interval for a binomial rate, in [0, 1]."""
     if n == 0:

@@ -18,8 +18,8 @@ import os
 import numpy as np
 
 from inspo_bench.features import Feature, Observation
+from inspo_bench.tasks.arm.view import OffscreenRenderers, scene_option
 from inspo_bench.tasks.can.sim import CanSim
-from inspo_bench.tasks.can.view import OffscreenRenderers, scene_option
 
 CAMERAS = ("agentview", "robot0_eye_in_hand")
 SIZE = 84

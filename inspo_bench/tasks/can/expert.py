@@ -12,12 +12,14 @@ by the state, and steering the noise has little to choose from.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE, CanSim
+from inspo_bench.tasks.arm.expert import pose_command, run_expert
+from inspo_bench.tasks.can.sim import CanSim
+
+__all__ = ["CanExpert", "Style", "run_expert"]
 
 GOAL_XY = (0.175, 0.37)  # inside the can's target quadrant of bin 2 (its centre is at the arm's reach limit)
 OPEN, CLOSE = -1.0, 1.0
@@ -45,7 +47,11 @@ class Style:
 
 
 class CanExpert:
-    """Stateful: call `act(sim)` once per control step; `done` once the release and retreat are over."""
+    """Stateful: call `act(sim)` once per control step; `done` once the release and retreat are over.
+
+    Recording (`run_expert`) goes on after the first success until then: the expert drops the can into
+    the bin, which counts as success the moment it falls, so demonstrations cut there never show the
+    gripper leaving, and a policy that sets the can down instead waits beside it until the time limit."""
 
     def __init__(self, style: Style, rng: np.random.Generator) -> None:
         self.style, self.rng = style, rng
@@ -58,12 +64,8 @@ class CanExpert:
         self.tilted = True
 
     def _move(self, sim: CanSim, target: np.ndarray, tilt: float, grip: float) -> np.ndarray:
-        pos = np.clip((target - sim.eef_pos) / POS_SCALE * 2.0, -self.speed, self.speed)
-        current = Rotation.from_quat(sim.eef_quat)
         assert self.upright is not None
-        wanted = Rotation.from_rotvec([tilt, 0.0, 0.0]) * self.upright
-        rot = np.clip((wanted * current.inv()).as_rotvec() / ROT_SCALE * 2.0, -0.5, 0.5)
-        return np.concatenate([pos, rot, [grip]])
+        return pose_command(sim, target, Rotation.from_rotvec([tilt, 0.0, 0.0]) * self.upright, grip, self.speed)
 
     def _reached(self, sim: CanSim, target: np.ndarray, tol: float) -> bool:
         return bool(np.linalg.norm(target - sim.eef_pos) < tol)
@@ -145,27 +147,3 @@ class CanExpert:
 
     def _next(self, phase: str) -> None:
         self.phase, self.timer = phase, 0
-
-
-def run_expert(sim: CanSim, expert: CanExpert, max_steps: int, on_step: Any = None) -> dict[str, Any]:
-    """Play the expert until it has placed the can and retreated (or max_steps); returns obs, actions,
-    states, success, steps.
-
-    Recording goes on after the first success until the retreat is over: the expert drops the can into
-    the bin, which counts as success the moment it falls, so demonstrations cut there never show the
-    gripper leaving, and a policy that sets the can down instead waits beside it until the time limit."""
-    obs, actions, states = [], [], []
-    success = False
-    for _ in range(max_steps):
-        obs.append(sim.observation())
-        states.append(sim.get_state())
-        action = expert.act(sim)
-        actions.append(action.astype(np.float32))
-        sim.step(action)
-        if on_step is not None:
-            on_step(sim)
-        success = success or sim.success()
-        if success and expert.done:
-            break
-    return {"obs": np.array(obs), "action": np.array(actions), "state": np.array(states), "success": success,
-            "steps": len(actions)}

@@ -18,9 +18,13 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from inspo_bench.tasks.can.sim import POS_SCALE, ROT_SCALE
+from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE
 
-COEFFS_FILE = Path(__file__).resolve().parents[2] / "data" / "can_rollout.json"
+DATA_DIR = Path(__file__).resolve().parents[2] / "data"
+
+
+def coefficients_file(task: str) -> Path:
+    return DATA_DIR / f"{task}_rollout.json"
 
 
 @dataclass(frozen=True)
@@ -70,12 +74,12 @@ def fit(dataset: Path) -> Coefficients:
                         *_ar_fit(rot, actions[:, 3:6], ends, ROT_SCALE))
 
 
-def save(coeffs: Coefficients, errors: dict[str, float], path: Path = COEFFS_FILE) -> None:
+def save(coeffs: Coefficients, errors: dict[str, float], path: Path) -> None:
     path.write_text(json.dumps({"coefficients": asdict(coeffs), "chunk_error": errors}, indent=1) + "\n")
 
 
-def load(path: Path = COEFFS_FILE) -> Coefficients:
-    return Coefficients(**json.loads(path.read_text())["coefficients"])
+def load(task: str) -> Coefficients:
+    return Coefficients(**json.loads(coefficients_file(task).read_text())["coefficients"])
 
 
 def _response(alpha: float, beta: float, horizon: int) -> tuple[np.ndarray, np.ndarray]:
@@ -125,18 +129,23 @@ def prediction_error(dataset: Path, coeffs: Coefficients, horizon: int = 16) -> 
 
 
 def main() -> None:
-    """`python -m inspo_bench.tasks.can.rollout [DATASET]`: fit on the demonstrations, report, write the JSON."""
+    """`python -m inspo_bench.tasks.arm.rollout TASK [DATASET]`: fit on the task's demonstrations, report, write
+    data/TASK_rollout.json."""
     import sys
 
-    dataset = Path(sys.argv[1]) if len(sys.argv) > 1 else COEFFS_FILE.with_name("can_demos.npz")
+    if len(sys.argv) < 2:
+        sys.exit("usage: python -m inspo_bench.tasks.arm.rollout TASK [DATASET]")
+    task = sys.argv[1]
+    dataset = Path(sys.argv[2]) if len(sys.argv) > 2 else DATA_DIR / f"{task}_demos.npz"
     coeffs = fit(dataset)
     errors = prediction_error(dataset, coeffs)
     naive = prediction_error(dataset, Coefficients(1.0, 0.0, 1.0, 0.0))  # plain cumulative sum of the deltas
     errors["cumulative_sum_mean_m"] = naive["mean_m"]
-    save(coeffs, errors)
+    out = coefficients_file(task)
+    save(coeffs, errors, out)
     print(f"{coeffs}\n16-step end-point error: mean {errors['mean_m'] * 100:.2f} cm, "
           f"p95 {errors['p95_m'] * 100:.2f} cm "
-          f"over {errors['chunks']} chunks (cumulative sum: mean {naive['mean_m'] * 100:.1f} cm) -> {COEFFS_FILE}")
+          f"over {errors['chunks']} chunks (cumulative sum: mean {naive['mean_m'] * 100:.1f} cm) -> {out}")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Can for people: a MuJoCo camera picture with the obstacle sphere shown (geom group 5, which no policy
+"""A robosuite task for people: a MuJoCo camera picture with the obstacle sphere shown (geom group 5, which no policy
 camera draws), the end effector's executed path (grey) and the current plan's predicted path (blue)."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from inspo_bench.tasks.can.sim import OBSTACLE_GROUP
+from inspo_bench.tasks.arm.sim import OBSTACLE_GROUP
 
 CAMERA = "frontview"
 PATH_RGBA = np.array([0.45, 0.45, 0.45, 1.0], dtype=np.float32)
@@ -54,7 +54,7 @@ def scene_option(shown: dict[int, int] | None = None) -> Any:
     return option
 
 
-class CanView:
+class ArmView:
     """The people's camera, one renderer per size, reused for every frame."""
 
     def __init__(self) -> None:

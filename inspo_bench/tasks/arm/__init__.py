@@ -1,0 +1,1 @@
+"""What the robosuite tasks share: the simulator wrapper, the OSC_POSE rollout model, the obstacle and the view."""

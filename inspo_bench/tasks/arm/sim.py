@@ -1,0 +1,143 @@
+"""A robosuite manipulation environment (Panda, OSC_POSE through the BASIC composite controller, 20 Hz) plus
+a deployment-time obstacle: a visual-only mocap sphere (no collisions, geom group 5, which policy cameras
+never draw). `ArmSim` resets it so that a trial never depends on the one played before it, steps delta
+actions and reads the end effector; each task adds its object and its observation.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import os
+from typing import Any
+
+import numpy as np
+
+CONTROL_HZ = 20
+OBSTACLE_GROUP = 5
+POS_SCALE, ROT_SCALE = 0.05, 0.5  # OSC_POSE: metres and radians per unit of a delta action
+
+
+def quiet_robosuite() -> None:
+    """robosuite logs controller warnings for absent robot parts at every construction."""
+    logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
+    for name in list(logging.root.manager.loggerDict):
+        if name.startswith("robosuite"):
+            logging.getLogger(name).setLevel(logging.ERROR)
+
+
+def limit_blas_threads() -> None:
+    """MuJoCo's controller maths is many tiny numpy products: BLAS threads only add overhead (6x here)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+
+
+def make_env(env_class: str, obstacle_radius: float = 0.05, **options: Any) -> Any:
+    """robosuite's `env_class` (a name in robosuite.environments.manipulation) with the obstacle sphere added."""
+    import importlib
+    import xml.etree.ElementTree as ET
+
+    os.environ.setdefault("MUJOCO_GL", "egl")  # only matters if a camera is ever asked for
+    limit_blas_threads()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        from robosuite.controllers import load_composite_controller_config
+
+        module, name = env_class.rsplit(".", 1)
+        base = getattr(importlib.import_module(f"robosuite.environments.manipulation.{module}"), name)
+    quiet_robosuite()
+
+    class WithObstacle(base):  # type: ignore[misc, valid-type]
+        def _load_model(self) -> None:
+            super()._load_model()
+            body = ET.SubElement(self.model.worldbody, "body", name="obstacle", mocap="true", pos="0 0 -1")
+            ET.SubElement(body, "geom", name="obstacle_geom", type="sphere", size=str(obstacle_radius),
+                          contype="0", conaffinity="0", group=str(OBSTACLE_GROUP), rgba="1 0.2 0.2 0.5")
+
+    return WithObstacle(
+        robots="Panda", controller_configs=load_composite_controller_config(controller="BASIC"),
+        has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, control_freq=CONTROL_HZ,
+        horizon=100_000, ignore_done=True, hard_reset=False, initialization_noise=None, reward_shaping=False,
+        **options)
+
+
+class ArmSim:
+    """Reset with an object pose, step delta actions, read the end effector and the true geometry."""
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+        self.env.reset()
+        self._initial_state = self.env.sim.get_state().flatten()
+        self._mocap = self.env.sim.model.body_mocapid[self.env.sim.model.body_name2id("obstacle")]
+        self.obs: dict[str, np.ndarray] = {}
+
+    def place(self, joint: str, xy: tuple[float, float], yaw: float, obstacle_pos: np.ndarray) -> None:
+        """A fresh trial: the object's free joint at (x, y, its resting height) turned by yaw about z."""
+        self.obs = self.env.reset()
+        self._forget_previous_episode()
+        qpos = self.env.sim.data.get_joint_qpos(joint).copy()
+        half = yaw / 2
+        qpos[:2] = xy
+        qpos[3:7] = (np.cos(half), 0.0, 0.0, np.sin(half))  # MuJoCo quaternions are wxyz
+        self.env.sim.data.set_joint_qpos(joint, qpos)
+        self.env.sim.data.set_joint_qvel(joint, np.zeros(6))
+        self.move_obstacle(obstacle_pos)
+        self.env.sim.forward()
+        # robosuite's observables share a cache (e.g. the eef pose the object-to-eef terms are computed from):
+        # clear it, or the first observation mixes in the previous episode's final state.
+        self.env._obs_cache = {}
+        self.obs = self.env._get_observations(force_update=True)
+
+    def _forget_previous_episode(self) -> None:
+        """A soft reset keeps state of the previous episode (the gripper integrates its commands in
+        current_action; MuJoCo warm-starts its solver): restore the first reset's simulator state, clear
+        the warm start, re-anchor the controllers and open the gripper."""
+        sim = self.env.sim
+        sim.set_state_from_flattened(self._initial_state)
+        sim.data.qacc_warmstart[:] = 0.0
+        sim.forward()
+        robot = self.env.robots[0]
+        for part in robot.composite_controller.part_controllers.values():
+            part.update(force=True)
+            part.reset_goal()
+        for gripper in robot.gripper.values():
+            gripper.current_action = np.zeros_like(gripper.current_action)
+            for _ in range(20):
+                gripper.format_action(np.array([-1.0]))
+
+    def move_obstacle(self, pos: np.ndarray) -> None:
+        self.env.sim.data.mocap_pos[self._mocap] = pos
+
+    def step(self, action: np.ndarray) -> None:
+        self.obs, _, _, _ = self.env.step(np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0))
+
+    @property
+    def eef_pos(self) -> np.ndarray:
+        return np.array(self.obs["robot0_eef_pos"], dtype=np.float64)
+
+    @property
+    def eef_quat(self) -> np.ndarray:
+        """xyzw, as robosuite reports it."""
+        return np.array(self.obs["robot0_eef_quat"], dtype=np.float64)
+
+    def body_pos(self, body: int) -> np.ndarray:
+        return np.array(self.env.sim.data.body_xpos[body], dtype=np.float64)
+
+    def body_axis(self, body: int) -> np.ndarray:
+        """The body's z axis in the world."""
+        return np.array(self.env.sim.data.body_xmat[body].reshape(3, 3)[:, 2], dtype=np.float64)
+
+    def grasping(self, object_geoms: Any) -> bool:
+        return bool(self.env._check_grasp(gripper=self.env.robots[0].gripper, object_geoms=object_geoms))
+
+    def success(self) -> bool:
+        return bool(self.env._check_success())
+
+    def get_state(self) -> np.ndarray:
+        return np.array(self.env.sim.get_state().flatten(), dtype=np.float64)
+
+    def restore(self, state: np.ndarray) -> None:
+        """Put the world in a stored state (a flattened MuJoCo state), e.g. to render a demonstration's step."""
+        self.env.sim.set_state_from_flattened(state)
+        self.env.sim.forward()

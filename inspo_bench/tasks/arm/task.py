@@ -1,0 +1,103 @@
+"""What a robosuite task's runner side shares: the rollout models of the end effector, the motion memory
+they start from, the obstacle moved along its path before each step, and the optional task methods
+(holding chunk, waypoints, probe actions, debug frame, restore). A task adds its observation, its
+constraints and `_features`, the constrained features of a chunk given the predicted eef path."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from inspo_bench.tasks.arm import rollout
+from inspo_bench.tasks.arm.obstacle import ObstaclePath
+from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE, ArmSim
+from inspo_bench.tasks.arm.view import ArmView
+
+Features = Callable[[torch.Tensor], torch.Tensor]
+
+
+class ArmTask:
+    action_dim = 7  # dx dy dz (0.05 m per unit), drx dry drz (0.5 rad per unit), gripper (-1 open, +1 close)
+    action_low, action_high = -1.0, 1.0
+
+    def __init__(self, name: str, sim: ArmSim, path: ObstaclePath, horizon: int) -> None:
+        self.sim, self.path, self.horizon = sim, path, horizon
+        self.view: ArmView | None = None  # made on the first debug frame
+        coeffs = rollout.load(name)
+        self.pos_model = rollout.EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, horizon)
+        self.rot_model = rollout.EefRollout(coeffs.rot_alpha, coeffs.rot_beta, ROT_SCALE, horizon)
+        # The commanded poses themselves (each step's goal is the pose plus the scaled delta): a plain sum.
+        self.exact_pos = rollout.EefRollout(1.0, 0.0, POS_SCALE, horizon)
+        self.exact_rot = rollout.EefRollout(1.0, 0.0, ROT_SCALE, horizon)
+        self.constraints_on = True
+        self.gripper = -1.0  # the last gripper command (open)
+        self.t = 0
+        self.last_pos = np.zeros(3)
+        self.last_rot = np.zeros(3)
+
+    def _start(self, constraints_on: bool) -> None:
+        """Forget the previous episode's motion (call right after the simulator's reset)."""
+        self.t = 0
+        self.constraints_on = constraints_on
+        self.last_pos, self.last_rot = np.zeros(3), np.zeros(3)
+        self.gripper = -1.0
+
+    def restore(self, state: np.ndarray) -> None:
+        """Put the world in a stored demonstration state (a flattened MuJoCo state) to render it."""
+        self.sim.restore(state)
+
+    def probe_actions(self, rng: np.random.Generator, steps: int) -> np.ndarray:
+        """Gentle position and rotation deltas with the gripper open, as an approach would command."""
+        chunk = np.zeros((steps, self.action_dim))
+        chunk[:, :3] = rng.uniform(-0.5, 0.5, size=3)
+        chunk[:, 3:6] = rng.uniform(-0.1, 0.1, size=(steps, 3))
+        chunk[:, 6] = -1.0
+        return chunk
+
+    def predictor(self) -> Features:
+        """Chunks (B, T, 7) -> the task's constrained features (B, T, 1, F), by the fitted OSC model."""
+        return self._features(self.pos_model, self.rot_model)
+
+    def waypoints(self) -> Features:
+        """The same features if every commanded delta were reached exactly (the paper's projection target)."""
+        return self._features(self.exact_pos, self.exact_rot)
+
+    def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:
+        raise NotImplementedError
+
+    def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
+        """The front camera with the obstacle sphere shown and the eef's executed and planned paths."""
+        if self.view is None:
+            self.view = ArmView()
+        return self.view.frame(self.sim.env, size, planned, executed)
+
+    def holding_chunk(self, steps: int) -> np.ndarray:
+        """Zero position and rotation deltas, the gripper as last commanded: stay (and keep the object held)."""
+        chunk = np.zeros((steps, self.action_dim))
+        chunk[:, 6] = self.gripper
+        return chunk
+
+    def _paths(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout
+               ) -> Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]:
+        """actions (B, T, 7) -> (eef positions (B, T, 3), accumulated rotation vectors (B, T, 3)) from now."""
+        eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
+        d_pos = torch.as_tensor(self.last_pos, dtype=torch.float32)
+        d_rot = torch.as_tensor(self.last_rot, dtype=torch.float32)
+
+        def paths(actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+            return eef0.to(actions.dtype) + pos_model(d_pos, actions[..., 0:3]), rot_model(d_rot, actions[..., 3:6])
+
+        return paths
+
+    def _execute(self, action: np.ndarray) -> np.ndarray:
+        """Move the obstacle to its next position, step the arm, remember the motion; the obstacle's centre."""
+        before_pos, before_quat = self.sim.eef_pos, self.sim.eef_quat
+        self.t += 1
+        self.sim.move_obstacle(self.path.at(self.t))
+        self.sim.step(action)
+        self.gripper = float(np.clip(action[6], -1.0, 1.0))
+        self.last_pos = self.sim.eef_pos - before_pos
+        self.last_rot = rollout.rotation_steps(before_quat, self.sim.eef_quat)
+        return self.path.at(self.t)

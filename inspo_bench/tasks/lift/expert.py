@@ -1,0 +1,81 @@
+"""A scripted lifting expert with per-episode style: approach at a low hover height, descend, grasp, lift
+to a height either straight up or drifting sideways, then hold.
+
+Styles vary the approach height, the speeds and above all the lift's sideways offset: half the
+demonstrations lift straight up, the rest drift 5-10 cm toward or away from the robot (x) as they rise;
+x, not y, because the closed fingers sit 3.3 cm either side of the block in y, and a drift along them
+would bring the inner finger into the sphere. The deployment
+sphere sits over the block where a straight lift passes, so the policy's noise has a way around it on
+either side, which steering can choose without ever having seen the sphere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from inspo_bench.tasks.arm.expert import pose_command, run_expert
+from inspo_bench.tasks.lift.sim import LiftSim
+
+__all__ = ["LiftExpert", "Style", "run_expert"]
+
+OPEN, CLOSE = -1.0, 1.0
+
+
+@dataclass(frozen=True)
+class Style:
+    speed: float  # largest |action| on position axes while approaching
+    hover: float  # approach height above the cube's centre (m)
+    lift_speed: float  # largest |action| on position axes while lifting
+    height: float  # the lift's end height of the eef (m)
+    side: float  # offset of the lift's end point along x (m), 0 = straight up
+
+    @staticmethod
+    def sample(rng: np.random.Generator) -> Style:
+        side = 0.0 if rng.random() < 0.5 else float(rng.uniform(0.05, 0.10)) * (1 if rng.random() < 0.5 else -1)
+        return Style(speed=float(rng.uniform(0.6, 1.0)), hover=float(rng.uniform(0.03, 0.07)),
+                     lift_speed=float(rng.uniform(0.4, 1.0)), height=float(rng.uniform(0.97, 1.03)), side=side)
+
+
+class LiftExpert:
+    """Stateful: call `act(sim)` once per control step; `done` once the block has been held long enough."""
+
+    def __init__(self, style: Style) -> None:
+        self.style = style
+        self.phase, self.timer = "approach", 0
+        self.upright: Rotation | None = None
+        self.grasp_xy = np.zeros(2)
+        self.done = False
+
+    def _move(self, sim: LiftSim, target: np.ndarray, grip: float, speed: float) -> np.ndarray:
+        assert self.upright is not None
+        return pose_command(sim, target, self.upright, grip, speed)
+
+    def act(self, sim: LiftSim) -> np.ndarray:
+        if self.upright is None:
+            self.upright = Rotation.from_quat(sim.eef_quat)
+        s, cube = self.style, sim.cube_pos
+        self.timer += 1
+        if self.phase == "approach":
+            target = np.array([cube[0], cube[1], cube[2] + s.hover])
+            if np.linalg.norm(target - sim.eef_pos) < 0.012:
+                self._next("descend")
+            return self._move(sim, target, OPEN, s.speed)
+        if self.phase == "descend":
+            target = np.array([cube[0], cube[1], cube[2] - 0.005])
+            if np.linalg.norm(target - sim.eef_pos) < 0.008 or self.timer > 30:
+                self._next("grasp")
+            return self._move(sim, target, OPEN, s.speed)
+        if self.phase == "grasp":
+            if self.timer > 10:
+                self._next("lift")
+                self.grasp_xy = sim.eef_pos[:2].copy()
+            return self._move(sim, sim.eef_pos, CLOSE, s.speed)
+        target = np.array([self.grasp_xy[0] + s.side, self.grasp_xy[1], s.height])
+        self.done = sim.success()
+        return self._move(sim, target, CLOSE, s.lift_speed)
+
+    def _next(self, phase: str) -> None:
+        self.phase, self.timer = phase, 0

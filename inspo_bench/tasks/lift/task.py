@@ -1,0 +1,98 @@
+"""Lift as the runner sees it: lift the block 10 cm and hold it, past a static sphere placed over the block
+where a straight lift passes (jittered per trial), introduced only at deployment.
+
+Constraint (judged on the true state after every executed step): the sphere's centre comes within its
+radius of the end effector, either fingertip or the block's centre. Planning sees the same function on
+the rollout prediction: for a chunk, features (B, T, 1, 12) = predicted eef, block (carried with the eef
+once grasped) and fingertip positions (a rigid offset from the eef), against the sphere's centre.
+The sphere is not in the observation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.features import Feature, Observation
+from inspo_bench.spec import Scene
+from inspo_bench.tasks.arm import rollout
+from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
+from inspo_bench.tasks.arm.task import ArmTask, Features
+from inspo_bench.tasks.base import StepOutcome
+from inspo_bench.tasks.lift.sim import OBS_DIM, LiftSim
+
+FEATURES = {"state": (Feature("state", "state", (OBS_DIM,)),)}
+POINTS = 4  # eef, block, two fingertips
+
+
+class LiftTask(ArmTask):
+    name = "lift"
+    # Largest error (m) over a 16-step probe chunk, as for Can's first-order OSC model (docs/tasks/lift.md).
+    rollout_tolerance = 0.1
+
+    def __init__(self, obs: str, horizon: int, obstacle: Any = None) -> None:
+        if obs not in FEATURES:
+            raise UserError(f"lift: unknown observation kind '{obs}' (known: {', '.join(FEATURES)})")
+        self.features = FEATURES[obs]
+        try:
+            self.radius, self.height = float(obstacle["radius"]), float(obstacle["height"])
+            self.jitter = float(obstacle.get("jitter", 0.0))
+        except (KeyError, TypeError, ValueError, AttributeError):
+            raise UserError(f"lift: [options.obstacle] needs radius, height (m) and optional jitter (m), "
+                            f"got {obstacle!r}") from None
+        if self.radius <= 0 or self.jitter < 0:
+            raise UserError("lift: [options.obstacle] needs radius > 0 and jitter >= 0")
+        self.sim: LiftSim = LiftSim(self.radius)
+        super().__init__("lift", self.sim, ObstaclePath(self.radius, (0.0, 0.0, self.height)), horizon)
+
+    def sphere_centre(self, scene: Scene) -> np.ndarray:
+        """Over the block's start, at the suite's height, moved by the trial's jitter."""
+        x, y, _, *jitter = scene.init_state
+        return np.array([x, y, self.height]) + self.jitter * np.asarray(jitter, dtype=np.float64)
+
+    def reset(self, scene: Scene, constraints_on: bool = True) -> None:
+        x, y, yaw = scene.init_state[:3]
+        self.path = ObstaclePath(self.radius, tuple(float(v) for v in self.sphere_centre(scene)))
+        self.sim.reset((x, y), yaw, self.path.at(0))
+        self._start(constraints_on)
+
+    def observation(self) -> Observation:
+        return {"state": self.sim.observation()}
+
+    @property
+    def constraints(self) -> list[Any]:
+        if not self.constraints_on:
+            return []
+        centre = torch.as_tensor(self.path.at(np.zeros(self.horizon)), dtype=torch.float32)
+        return [SphereKeepOut(centre, self.radius, POINTS)]
+
+    def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:
+        paths = self._paths(pos_model, rot_model)
+        eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
+        cube0 = torch.as_tensor(self.sim.cube_pos, dtype=torch.float32)
+        tips0 = torch.as_tensor(self.sim.fingertips - self.sim.eef_pos, dtype=torch.float32)  # (2, 3)
+        carried = self.sim.grasped()
+
+        def predict(actions: torch.Tensor) -> torch.Tensor:
+            actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
+            eef, cube, tips = (v.to(actions.dtype) for v in (eef0, cube0, tips0))
+            eef_path, _ = paths(actions)
+            cube_path = cube + (eef_path - eef) if carried else cube.expand_as(eef_path)
+            return torch.cat([eef_path, cube_path, eef_path + tips[0], eef_path + tips[1]], dim=-1)[..., None, :]
+
+        return predict
+
+    def step(self, action: np.ndarray) -> StepOutcome:
+        centre = self._execute(action)
+        points = self._true_features().reshape(POINTS, 3)
+        overlap = bool(np.linalg.norm(points - centre, axis=1).min() < self.radius)
+        success = self.sim.success()
+        return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
+                           overlap=overlap, features=self._true_features())
+
+    def _true_features(self) -> np.ndarray:
+        """(1, 12) like one predicted step: eef, block and fingertip positions."""
+        return np.concatenate([self.sim.eef_pos, self.sim.cube_pos, *self.sim.fingertips])[None]
