@@ -83,3 +83,15 @@ def test_pool_makes_one_row_of_a_configuration_over_its_generated_scene_sets(cli
     assert code == 0, err
     pooled = pd.read_csv(io.StringIO(out)).set_index("scene_set")["n"].to_dict()
     assert pooled == {"frozen": 3, "scene seeds 5, 6 pooled": 4}
+
+
+def test_lift_runs_of_ten_trials_read_as_table_three_counts() -> None:
+    from inspo_bench.report.tables import count_rows, counted
+
+    rows = pd.DataFrame([{"method": "INSPO", "nfe": 1, "param": "N_p=32", "n": 10, "success": 8, "violated": 2,
+                          "time_mean": 0.061, "time_std": 0.004}])
+    assert counted("lift", rows) and not counted("pusht", rows)
+    assert not counted("lift", rows.assign(n=50))  # lift50: the usual layout, with intervals
+    header, body = count_rows(rows)
+    assert header[3:] == ["# Success", "# Collision", "Time [s]"]
+    assert body == [["INSPO", "1", "N_p=32", "8/10", "2/10", "0.061 ± 0.004"]]
