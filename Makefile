@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: lift-data demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -95,6 +95,27 @@ lift-data: install
 	$(BENCH) demos lift --seed 0 --workers 2 --out inspo_bench/data/lift_demos.npz
 	$(PY) -m inspo_bench.tasks.arm.rollout lift
 	$(BENCH) scenes lift --seed 0 --n 50 --workers 2 --format json > suites/lift_scenes.json
+
+# Lift's policies: 30 minutes each on one torch thread (docs/tasks/lift.md#shipped-policies).
+policies-lift: install
+	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy drifting --minutes 30 --eval-every 1000 --eval-episodes 5 \
+	  --final-episodes 20
+	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy diffusion --batch 256 --minutes 30 --eval-every 2000 \
+	  --eval-episodes 3 --final-episodes 10
+
+# Table III: every method on the 10 Lift trials (the paper's count), then on the 50 of lift50.
+paper-lift: install
+	for s in lift lift50; do \
+	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 --nominal && \
+	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer best_of_n --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer inspo --np 32 --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer projection --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer none --policy diffusion --workers 2 --nominal && \
+	  $(BENCH) run --suite $$s --steerer none --policy diffusion --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer guided --nfe 10 --workers 2 || exit 1; done
+	$(BENCH) table --suite lift --out results/lift_table.md
+	$(BENCH) table --suite lift50 --out results/lift50_table.md
 
 # Image observations (Tables I and II, Image columns). The demonstrations' stored states rendered as the
 # image suites observe them, into results/cache/demo_frames (never committed; Push-T about 1 min, 0.9 GB;

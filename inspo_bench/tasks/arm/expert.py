@@ -3,11 +3,13 @@ deltas, and the recording loop that turns an expert into a demonstration."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from inspo_bench.spec import Scene, derive_seed
 from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE, ArmSim
 
 
@@ -44,3 +46,14 @@ def run_expert(sim: Any, expert: Expert, max_steps: int, on_step: Any = None) ->
             break
     return {"obs": np.array(obs), "action": np.array(actions), "state": np.array(states), "success": success,
             "steps": len(actions)}
+
+
+def solvable_scene(task: str, seed: int, index: int, random_start: Callable[[np.random.Generator], tuple],
+                   solves: Callable[[tuple, int], bool], tries: int = 20) -> Scene:
+    """Scene `index` of set `seed`: the first start the expert solves (with its style drawn from a seed of
+    the same attempt), so every benchmark trial is solvable; its noise seed follows from (seed, index)."""
+    for attempt in range(tries):
+        start = random_start(np.random.default_rng(derive_seed(f"{task}-scene", seed, index, attempt)))
+        if solves(start, derive_seed(f"{task}-scene-expert", seed, index, attempt)):
+            return Scene(index, derive_seed(f"{task}-noise", seed, index), start, ())
+    raise RuntimeError(f"no solvable {task} start for scene {index} of seed {seed} in {tries} tries")

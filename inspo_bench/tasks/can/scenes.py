@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from inspo_bench.spec import Scene, derive_seed
+from inspo_bench.spec import Scene
+from inspo_bench.tasks.arm.expert import solvable_scene
 
 if TYPE_CHECKING:
     from inspo_bench.tasks.can.sim import CanSim
@@ -50,9 +51,4 @@ def shared_sim() -> CanSim:
 
 
 def generate_scene(seed: int, index: int) -> Scene:
-    for attempt in range(MAX_TRIES):
-        rng = np.random.default_rng(derive_seed("can-scene", seed, index, attempt))
-        start = random_start(rng)
-        if expert_solves(start, derive_seed("can-scene-expert", seed, index, attempt)):
-            return Scene(index, derive_seed("can-noise", seed, index), start, ())
-    raise RuntimeError(f"no solvable can start for scene {index} of seed {seed} in {MAX_TRIES} tries")
+    return solvable_scene("can", seed, index, random_start, expert_solves, MAX_TRIES)

@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from inspo_bench.spec import Scene, derive_seed
+from inspo_bench.spec import Scene
+from inspo_bench.tasks.arm.expert import solvable_scene
 
 if TYPE_CHECKING:
     from inspo_bench.tasks.lift.sim import LiftSim
@@ -51,9 +52,4 @@ def expert_solves(start: tuple[float, ...], seed: int) -> bool:
 
 
 def generate_scene(seed: int, index: int) -> Scene:
-    for attempt in range(MAX_TRIES):
-        rng = np.random.default_rng(derive_seed("lift-scene", seed, index, attempt))
-        start = random_start(rng)
-        if expert_solves(start, derive_seed("lift-scene-expert", seed, index, attempt)):
-            return Scene(index, derive_seed("lift-noise", seed, index), start, ())
-    raise RuntimeError(f"no solvable lift start for scene {index} of seed {seed} in {MAX_TRIES} tries")
+    return solvable_scene("lift", seed, index, random_start, expert_solves, MAX_TRIES)
