@@ -138,7 +138,10 @@ policies-pusht-image: install
 	  --eval-episodes 5 --final-episodes 20 --init $(STAGE1)/pusht_image_drifting.pt > results/train_pusht_image_drifting2.log 2>&1 & \
 	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 50 \
 	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --init $(STAGE1)/pusht_image_diffusion.pt \
-	  > results/train_pusht_image_diffusion2.log 2>&1 & wait
+	  --out $(STAGE1)/pusht_image_diffusion2.pt > results/train_pusht_image_diffusion2.log 2>&1 & wait
+	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 45 --lr 2e-4 \
+	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --init $(STAGE1)/pusht_image_diffusion2.pt \
+	  > results/train_pusht_image_diffusion3.log 2>&1
 
 # The Image column group of Table I: every method and setting on the 50 Push-T scenes through the image
 # policies; `table --suite pusht` then shows State | Image side by side.

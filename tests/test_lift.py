@@ -57,6 +57,17 @@ def test_a_straight_lift_hits_the_sphere_and_a_sideways_one_passes(task: LiftTas
         assert sideways[-1].success and not any(o.overlap for o in sideways)
 
 
+def test_a_drifting_lift_can_first_rise_straight(task: LiftTask) -> None:
+    """From a block already partly lifted straight up, the data must still show a way round."""
+    outcomes = _play_expert(task, Style(speed=0.8, hover=0.05, lift_speed=0.7, height=1.0, side=0.08,
+                                        drift_at=0.05))
+    eef = np.array([o.features[0, 0:3] for o in outcomes])
+    grasp = eef[np.argmin(eef[:, 2])]
+    straight = eef[(eef[:, 2] > grasp[2] + 0.01) & (eef[:, 2] < grasp[2] + 0.04)]
+    assert len(straight) and np.abs(straight[:, 0] - grasp[0]).max() < 0.01
+    assert outcomes[-1].success and eef[-1, 0] - grasp[0] > 0.06 and not any(o.overlap for o in outcomes)
+
+
 def test_success_needs_the_block_held_up_for_several_steps(task: LiftTask) -> None:
     outcomes = _play_expert(task, Style(speed=0.8, hover=0.05, lift_speed=0.7, height=1.0, side=0.08))
     lifted = [float(o.features[0, 5]) >= LIFTED_Z for o in outcomes]  # the block's height

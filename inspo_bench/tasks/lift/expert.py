@@ -4,7 +4,9 @@ to a height either straight up or drifting sideways, then hold.
 Styles vary the approach height, the speeds and above all the lift's sideways offset: half the
 demonstrations lift straight up, the rest drift 5-10 cm toward or away from the robot (x) as they rise;
 x, not y, because the closed fingers sit 3.3 cm either side of the block in y, and a drift along them
-would bring the inner finger into the sphere. The deployment
+would bring the inner finger into the sphere. A drifting lift first rises straight by 0-6 cm: so from a
+block already partly lifted straight up the data still show a way round (without it, steering that
+began a straight lift found no drift left in the policy and stopped under the sphere). The deployment
 sphere sits over the block where a straight lift passes, so the policy's noise has a way around it on
 either side, which steering can choose without ever having seen the sphere.
 """
@@ -22,6 +24,7 @@ from inspo_bench.tasks.lift.sim import LiftSim
 __all__ = ["LiftExpert", "Style", "run_expert"]
 
 OPEN, CLOSE = -1.0, 1.0
+DRIFT_AT_MAX = 0.06  # m: a drifting lift veers after rising straight by up to this much
 
 
 @dataclass(frozen=True)
@@ -31,12 +34,14 @@ class Style:
     lift_speed: float  # largest |action| on position axes while lifting
     height: float  # the lift's end height of the eef (m)
     side: float  # offset of the lift's end point along x (m), 0 = straight up
+    drift_at: float = 0.0  # how far (m) the block rises straight before a drifting lift veers
 
     @staticmethod
     def sample(rng: np.random.Generator) -> Style:
         side = 0.0 if rng.random() < 0.5 else float(rng.uniform(0.05, 0.10)) * (1 if rng.random() < 0.5 else -1)
         return Style(speed=float(rng.uniform(0.6, 1.0)), hover=float(rng.uniform(0.03, 0.07)),
-                     lift_speed=float(rng.uniform(0.4, 1.0)), height=float(rng.uniform(0.97, 1.03)), side=side)
+                     lift_speed=float(rng.uniform(0.4, 1.0)), height=float(rng.uniform(0.97, 1.03)), side=side,
+                     drift_at=float(rng.uniform(0.0, DRIFT_AT_MAX)))
 
 
 class LiftExpert:
@@ -46,7 +51,8 @@ class LiftExpert:
         self.style = style
         self.phase, self.timer = "approach", 0
         self.upright: Rotation | None = None
-        self.grasp_xy = np.zeros(2)
+        self.grasp_xy, self.grasp_z = np.zeros(2), 0.0
+        self.drifting = False
         self.done = False
 
     def _move(self, sim: LiftSim, target: np.ndarray, grip: float, speed: float) -> np.ndarray:
@@ -71,9 +77,10 @@ class LiftExpert:
         if self.phase == "grasp":
             if self.timer > 10:
                 self._next("lift")
-                self.grasp_xy = sim.eef_pos[:2].copy()
+                self.grasp_xy, self.grasp_z = sim.eef_pos[:2].copy(), float(sim.eef_pos[2])
             return self._move(sim, sim.eef_pos, CLOSE, s.speed)
-        target = np.array([self.grasp_xy[0] + s.side, self.grasp_xy[1], s.height])
+        self.drifting = self.drifting or sim.eef_pos[2] >= self.grasp_z + s.drift_at
+        target = np.array([self.grasp_xy[0] + (s.side if self.drifting else 0.0), self.grasp_xy[1], s.height])
         self.done = sim.success()
         return self._move(sim, target, CLOSE, s.lift_speed)
 
