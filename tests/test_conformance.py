@@ -17,7 +17,6 @@ from inspo_bench.worker import make_policy
 
 TINY = str(Path(__file__).parent / "data" / "tiny.toml")
 SUITES = {"pusht": "pusht", "can": "can", "lift": "lift"}  # a suite for each registered task
-WITH_POLICIES = ("pusht", "can")  # the suites whose shipped policies are trained (lift's are not yet)
 
 
 def test_every_registered_task_has_a_suite_here() -> None:
@@ -32,7 +31,7 @@ def test_task_conforms(suite_name: str) -> None:
     assert measured["rollout_max_error"] <= suite.make_task().rollout_tolerance
 
 
-@pytest.mark.parametrize("suite_name, policy", [(s, p) for s in WITH_POLICIES for p in ("drifting", "diffusion")])
+@pytest.mark.parametrize("suite_name, policy", [(s, p) for s in SUITES.values() for p in ("drifting", "diffusion")])
 def test_shipped_policy_conforms(suite_name: str, policy: str) -> None:
     suite = load_suite(suite_name)
     check_policy(make_policy(policy, suite, 10 if policy == "diffusion" else None), suite,
