@@ -33,6 +33,8 @@ from inspo_bench.policies.vision import EncoderConfig
 from inspo_bench.spec import Scene, SuiteSpec, derive_seed, load_suite
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+
+
 def dataset_path(task: str, given: str = "") -> Path:
     """The demonstrations a training run (or rendering) reads: the given file, else the task's shipped one."""
     return Path(given) if given else DATA_DIR / f"{task}_demos.npz"

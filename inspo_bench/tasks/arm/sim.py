@@ -84,10 +84,21 @@ class ArmSim:
         self.env.sim.data.set_joint_qvel(joint, np.zeros(6))
         self.move_obstacle(obstacle_pos)
         self.env.sim.forward()
-        # robosuite's observables share a cache (e.g. the eef pose the object-to-eef terms are computed from):
-        # clear it, or the first observation mixes in the previous episode's final state.
+        self.refresh_observation()
+
+    def refresh_observation(self) -> None:
+        """Read robosuite's observables afresh from the current (forwarded) state. They share a cache (e.g.
+        the eef pose the object-to-eef terms are computed from): clear it, or the observation mixes in the
+        state it was last filled from."""
         self.env._obs_cache = {}
         self.obs = self.env._get_observations(force_update=True)
+
+    def observation(self) -> np.ndarray:
+        """robomimic's low-dim observation: eef position (3), quaternion (4, xyzw), gripper qpos (2), then the
+        environment's object state."""
+        o = self.obs
+        return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"],
+                               o["object-state"]]).astype(np.float32)
 
     def _forget_previous_episode(self) -> None:
         """A soft reset keeps state of the previous episode (the gripper integrates its commands in

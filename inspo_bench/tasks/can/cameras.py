@@ -41,13 +41,10 @@ class CanCameras:
 
     def observe(self, state: np.ndarray) -> Observation:
         """The observation of `state` (a flattened MuJoCo state; the obstacle's mocap pose is not part of it)."""
-        env = self.sim.env
-        env.sim.set_state_from_flattened(state)
-        env.sim.forward()
-        env._obs_cache = {}
-        obs = env._get_observations(force_update=True)
+        self.sim.restore(state)
+        self.sim.refresh_observation()
         return {**{f"{camera}_image": self.render(camera) for camera in CAMERAS},
-                **{name: np.asarray(obs[name], dtype=np.float32) for name, _ in PROPRIO}}
+                **{name: np.asarray(self.sim.obs[name], dtype=np.float32) for name, _ in PROPRIO}}
 
     def render(self, camera: str, groups: dict[int, int] | None = None) -> np.ndarray:
         import mujoco

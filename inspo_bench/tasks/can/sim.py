@@ -26,11 +26,6 @@ class CanSim(ArmSim):
     def reset(self, can_xy: tuple[float, float], can_yaw: float, obstacle_pos: np.ndarray) -> None:
         self.place(self._can_joint, can_xy, can_yaw, obstacle_pos)
 
-    def observation(self) -> np.ndarray:
-        o = self.obs
-        return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"],
-                               o["object-state"]]).astype(np.float32)
-
     @property
     def can_pos(self) -> np.ndarray:
         return self.body_pos(self._can_body)

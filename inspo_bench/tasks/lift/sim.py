@@ -40,11 +40,6 @@ class LiftSim(ArmSim):
         (robosuite's own test, 4 cm and not held, passes while a block is still being pushed around)."""
         return self.held >= HOLD_STEPS
 
-    def observation(self) -> np.ndarray:
-        o = self.obs
-        return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"],
-                               o["object-state"]]).astype(np.float32)
-
     @property
     def cube_pos(self) -> np.ndarray:
         return self.body_pos(self._cube_body)

@@ -87,11 +87,11 @@ class LiftTask(ArmTask):
 
     def step(self, action: np.ndarray) -> StepOutcome:
         centre = self._execute(action)
-        points = self._true_features().reshape(POINTS, 3)
-        overlap = bool(np.linalg.norm(points - centre, axis=1).min() < self.radius)
+        features = self._true_features()
+        overlap = bool(np.linalg.norm(features.reshape(POINTS, 3) - centre, axis=1).min() < self.radius)
         success = self.sim.success()
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
-                           overlap=overlap, features=self._true_features())
+                           overlap=overlap, features=features)
 
     def _true_features(self) -> np.ndarray:
         """(1, 12) like one predicted step: eef, block and fingertip positions."""
