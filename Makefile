@@ -96,12 +96,12 @@ lift-data: install
 	$(PY) -m inspo_bench.tasks.arm.rollout lift
 	$(BENCH) scenes lift --seed 0 --n 50 --workers 2 --format json > suites/lift_scenes.json
 
-# Lift's policies: 30 minutes each on one torch thread (docs/tasks/lift.md#shipped-policies).
+# Lift's policies: 40 minutes each on one torch thread, side by side (docs/tasks/lift.md#shipped-policies).
 policies-lift: install
-	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy drifting --minutes 30 --eval-every 1000 --eval-episodes 5 \
-	  --final-episodes 20
-	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy diffusion --batch 256 --minutes 30 --eval-every 2000 \
-	  --eval-episodes 3 --final-episodes 10
+	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy drifting --minutes 40 --eval-every 1000 --eval-episodes 5 \
+	  --final-episodes 20 > results/train_lift_drifting.log 2>&1 & \
+	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy diffusion --batch 256 --minutes 40 --eval-every 2000 \
+	  --eval-episodes 3 --final-episodes 10 > results/train_lift_diffusion.log 2>&1 & wait
 
 # Table III: every method on the 10 Lift trials (the paper's count), then on the 50 of lift50.
 paper-lift: install

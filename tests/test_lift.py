@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from scipy.spatial.transform import Rotation
 
 from inspo_bench.errors import UserError
 from inspo_bench.scenestore import frozen_scenes
@@ -62,8 +63,9 @@ def test_a_drifting_lift_can_first_rise_straight(task: LiftTask) -> None:
     outcomes = _play_expert(task, Style(speed=0.8, hover=0.05, lift_speed=0.7, height=1.0, side=0.08,
                                         drift_at=0.05))
     eef = np.array([o.features[0, 0:3] for o in outcomes])
-    grasp = eef[np.argmin(eef[:, 2])]
-    straight = eef[(eef[:, 2] > grasp[2] + 0.01) & (eef[:, 2] < grasp[2] + 0.04)]
+    lowest = int(np.argmin(eef[:, 2]))
+    grasp, lifting = eef[lowest], eef[lowest:]
+    straight = lifting[(lifting[:, 2] > grasp[2] + 0.01) & (lifting[:, 2] < grasp[2] + 0.04)]
     assert len(straight) and np.abs(straight[:, 0] - grasp[0]).max() < 0.01
     assert outcomes[-1].success and eef[-1, 0] - grasp[0] > 0.06 and not any(o.overlap for o in outcomes)
 
@@ -91,9 +93,50 @@ def test_the_prediction_carries_block_and_fingers_with_the_eef(task: LiftTask) -
     assert features.shape == (2, 16, 1, 12)
     now = torch.as_tensor(outcomes[-1].features, dtype=torch.float32).reshape(4, 3)
     offsets = features[0, 0, 0].reshape(4, 3) - features[0, 0, 0, :3]
-    torch.testing.assert_close(offsets, now - now[0], atol=1e-5, rtol=0)
+    torch.testing.assert_close(offsets, now - now[0], atol=1e-4, rtol=0)  # less the turn still under way
     (grad,) = torch.autograd.grad(features[..., 5].sum(), actions)  # the block's height moves with dz
     assert float(grad[..., 2].abs().sum()) > 0
+
+
+def test_the_expert_squares_the_fingers_to_a_turned_block_before_it_moves(task: LiftTask) -> None:
+    """A block turned 60 degrees is the same as one turned -30: the wrist turns by -30 where it starts,
+    then approaches, and the lift holds."""
+    task.reset(Scene(0, 1, (0.0, 0.0, np.radians(60), 0.0, 0.0, 0.0), ()))
+    expert = LiftExpert(Style(speed=0.8, hover=0.05, lift_speed=0.7, height=1.0, side=0.08))
+    start, where = Rotation.from_quat(task.sim.eef_quat), task.sim.eef_pos.copy()
+    success, turned = False, False
+    for _ in range(150):
+        success = task.step(expert.act(task.sim)).success
+        if expert.phase == "approach" and expert.timer == 0:  # the turn has just ended
+            turned = True
+            turn = (Rotation.from_quat(task.sim.eef_quat) * start.inv()).as_euler("xyz")
+            assert np.degrees(turn[2]) == pytest.approx(-30, abs=3)
+            assert np.linalg.norm(task.sim.eef_pos - where) < 0.015
+        if success:
+            break
+    assert success and turned
+
+
+def test_predicted_fingertips_turn_with_the_wrist(task: LiftTask) -> None:
+    task.reset(SCENE)
+    tips = task.sim.fingertips - task.sim.eef_pos
+    turn = torch.zeros(1, 16, 7)
+    turn[:, :, 5] = 1.0  # full-scale yaw commands: a large turn within the chunk
+    features = task.predictor()(turn)[0, -1, 0].reshape(4, 3)  # eef, block, two fingertips
+    _, turned = task._paths(task.pos_model, task.rot_model)(turn)
+    expected = Rotation.from_rotvec(turned[0, -1].numpy().astype(np.float64)).apply(tips)
+    np.testing.assert_allclose((features[2:] - features[0]).numpy(), expected, atol=1e-5)
+    assert float(turned[0, -1, 2]) > 0.5
+
+
+def test_rotate_is_rodrigues_and_smooth_through_no_turn() -> None:
+    vectors = torch.tensor([[0.02, -0.03, 0.01]])
+    rotvecs = torch.tensor([[0.0, 0.0, 0.0], [0.1, -0.7, 1.2], [0.0, 0.0, np.pi]], requires_grad=True)
+    turned = rollout.rotate(vectors, rotvecs)
+    expected = Rotation.from_rotvec(rotvecs.detach().numpy()).apply(vectors.numpy()[0])
+    np.testing.assert_allclose(turned.detach().numpy(), expected, atol=1e-6)
+    (grad,) = torch.autograd.grad(turned[0, 0], rotvecs)  # d(turned x)/d(rotvec) at no turn: (0, z, -y)
+    np.testing.assert_allclose(grad[0].numpy(), (0.0, 0.01, 0.03), atol=1e-6)
 
 
 def test_demo_episodes_are_deterministic_and_succeed() -> None:

@@ -48,6 +48,17 @@ def _ar_fit(displacement: np.ndarray, actions: np.ndarray, ends: np.ndarray, sca
     return float(alpha), float(beta)
 
 
+def rotate(vectors: torch.Tensor, rotvec: torch.Tensor) -> torch.Tensor:
+    """Rodrigues' formula, batched and differentiable: `vectors` (..., 3) turned by `rotvec` (..., 3); exact
+    at any angle, so a fingertip's offset follows a 45-degree wrist turn, and smooth through no turn
+    (written with sinc, whose gradient is defined at 0)."""
+    angle = torch.linalg.vector_norm(rotvec, dim=-1, keepdim=True)
+    vectors = vectors.expand_as(rotvec)
+    along = (rotvec * vectors).sum(dim=-1, keepdim=True)
+    return (vectors * torch.cos(angle) + torch.linalg.cross(rotvec, vectors) * torch.sinc(angle / torch.pi)
+            + rotvec * along * 0.5 * torch.sinc(angle / (2 * torch.pi)) ** 2)
+
+
 def rotation_steps(before_xyzw: np.ndarray, after_xyzw: np.ndarray) -> np.ndarray:
     """Rotation vectors (world frame) taking each `before` orientation to its `after` one."""
     return (Rotation.from_quat(after_xyzw) * Rotation.from_quat(before_xyzw).inv()).as_rotvec()

@@ -139,6 +139,11 @@ class ArmSim:
         """The body's z axis in the world."""
         return np.array(self.env.sim.data.body_xmat[body].reshape(3, 3)[:, 2], dtype=np.float64)
 
+    def body_yaw(self, body: int) -> float:
+        """The body's heading about the world's z axis (rad), from its x axis."""
+        x_axis = self.env.sim.data.body_xmat[body].reshape(3, 3)[:, 0]
+        return float(np.arctan2(x_axis[1], x_axis[0]))
+
     def grasping(self, object_geoms: Any) -> bool:
         return bool(self.env._check_grasp(gripper=self.env.robots[0].gripper, object_geoms=object_geoms))
 

@@ -45,6 +45,10 @@ class LiftSim(ArmSim):
         return self.body_pos(self._cube_body)
 
     @property
+    def cube_yaw(self) -> float:
+        return self.body_yaw(self._cube_body)
+
+    @property
     def fingertips(self) -> np.ndarray:
         """(2, 3): the two fingertips' positions."""
         return np.stack([self.body_pos(b) for b in self._tips])

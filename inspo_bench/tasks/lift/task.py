@@ -4,7 +4,8 @@ where a straight lift passes (jittered per trial), introduced only at deployment
 Constraint (judged on the true state after every executed step): the sphere's centre comes within its
 radius of the end effector, either fingertip or the block's centre. Planning sees the same function on
 the rollout prediction: for a chunk, features (B, T, 1, 12) = predicted eef, block (carried with the eef
-once grasped) and fingertip positions (a rigid offset from the eef), against the sphere's centre.
+once grasped) and fingertip positions (the eef plus their offset now, turned with the wrist), against the
+sphere's centre.
 The sphere is not in the observation.
 """
 
@@ -79,9 +80,10 @@ class LiftTask(ArmTask):
         def predict(actions: torch.Tensor) -> torch.Tensor:
             actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
             eef, cube, tips = (v.to(actions.dtype) for v in (eef0, cube0, tips0))
-            eef_path, _ = paths(actions)
+            eef_path, turn = paths(actions)
             cube_path = cube + (eef_path - eef) if carried else cube.expand_as(eef_path)
-            return torch.cat([eef_path, cube_path, eef_path + tips[0], eef_path + tips[1]], dim=-1)[..., None, :]
+            tip_paths = [eef_path + rollout.rotate(tip, turn) for tip in tips]
+            return torch.cat([eef_path, cube_path, *tip_paths], dim=-1)[..., None, :]
 
         return predict
 
