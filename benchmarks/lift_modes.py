@@ -1,0 +1,83 @@
+"""Does a Lift policy still offer a way round the sphere once it holds the block? Mode coverage at the lift.
+
+    python benchmarks/lift_modes.py [--policy drifting|diffusion] [--trials 4,5] [--samples 128] [--plans 2]
+
+Plays each trial nominally (no sphere, no steering) with the shipped policy; at the first --plans
+planning calls after the grasp it draws --samples noises and sorts the chunks they give by the rollout
+model's prediction: drifting (the eef moves more than 2 cm along x within the 16 steps, as the
+drifting demonstrations do) or straight, and feasible (every point 5 cm, radius plus margin, from the
+trial's sphere) or not. Half the demonstrations drift; a policy that draws almost no drifting chunk
+leaves best-of-N nothing to pick and INSPO only the gradient to find one.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import torch
+
+from inspo_bench.episode import play_episode
+from inspo_bench.policies.shipped import shipped
+from inspo_bench.registry import steerer_class
+from inspo_bench.scenestore import frozen_scenes
+from inspo_bench.spec import Scene, load_suite
+from inspo_bench.tasks.lift.task import POINTS, LiftTask
+
+DRIFT_M = 0.02
+
+
+class ModeCount:
+    """An episode observer that sorts the policy's chunks at the first planning calls after the grasp."""
+
+    def __init__(self, task: LiftTask, scene: Scene, samples: int, plans: int, clearance: float) -> None:
+        self.task, self.scene, self.samples, self.plans, self.clearance = task, scene, samples, plans, clearance
+        self.seen = 0
+
+    def planned(self, ctx: Any, plan: Any) -> None:
+        if not self.task.sim.grasped() or self.seen >= self.plans:
+            return
+        self.seen += 1
+        policy = ctx.policy
+        noise = torch.randn((self.samples, *policy.noise_shape), generator=torch.Generator().manual_seed(self.seen))
+        with torch.no_grad():
+            features = self.task.predictor()(policy.sample(ctx.cond.expand(self.samples, -1), noise))[:, :, 0]
+        centre = torch.as_tensor(self.task.sphere_centre(self.scene), dtype=features.dtype)
+        points = features.reshape(self.samples, features.shape[1], POINTS, 3)
+        feasible = (points - centre).norm(dim=-1).amin(dim=(1, 2)) > self.clearance
+        drift = (features[:, -1, 0] - features[:, 0, 0]).abs() > DRIFT_M
+        print(f"trial {self.scene.index:2d}  step {self.task.t:3d}  eef z {self.task.sim.eef_pos[2]:.3f} m  "
+              f"drifting {int(drift.sum()):3d}/{self.samples} (feasible {int((drift & feasible).sum()):3d})  "
+              f"straight {int((~drift).sum()):3d} (feasible {int((~drift & feasible).sum()):3d})", flush=True)
+
+    def stepped(self, env_step: int, outcome: Any) -> None:
+        pass
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--policy", default="drifting", choices=("drifting", "diffusion"))
+    parser.add_argument("--trials", default="4,5", help="comma list of lift50 trial indices")
+    parser.add_argument("--samples", type=int, default=128)
+    parser.add_argument("--plans", type=int, default=2)
+    args = parser.parse_args()
+    suite = load_suite("lift50")
+    try:
+        trials = [int(v) for v in args.trials.split(",")]
+    except ValueError:
+        parser.error(f"--trials takes a comma list of integers, got '{args.trials}'")
+    if any(not 0 <= t < suite.n_scenes for t in trials) or args.samples < 1 or args.plans < 1:
+        parser.error(f"--trials must lie in 0..{suite.n_scenes - 1}, --samples and --plans >= 1")
+    torch.set_num_threads(1)
+    task = suite.make_task()
+    assert isinstance(task, LiftTask)
+    policy = shipped(suite, args.policy)
+    scenes, _ = frozen_scenes(suite, suite.n_scenes)
+    clearance = task.radius + suite.plan_margin
+    for index in trials:
+        observer = ModeCount(task, scenes[index], args.samples, args.plans, clearance)
+        play_episode(task, policy, steerer_class("none")(), scenes[index], suite, nominal=True, observer=observer)
+
+
+if __name__ == "__main__":
+    main()
