@@ -1,6 +1,7 @@
 """Does a Lift policy still offer a way round the sphere once it holds the block? Mode coverage at the lift.
 
     python benchmarks/lift_modes.py [--policy drifting|diffusion] [--trials 4,5] [--samples 128] [--plans 2]
+    python benchmarks/lift_modes.py --demos [--policy drifting|diffusion] [--samples 64]
 
 Plays each trial nominally (no sphere, no steering) with the shipped policy; at the first --plans
 planning calls after the grasp it draws --samples noises and sorts the chunks they give by the rollout
@@ -8,6 +9,10 @@ model's prediction: drifting (the eef moves more than 2 cm along x within the 16
 drifting demonstrations do) or straight, and feasible (every point 5 cm, radius plus margin, from the
 trial's sphere) or not. Half the demonstrations drift; a policy that draws almost no drifting chunk
 leaves best-of-N nothing to pick and INSPO only the gradient to find one.
+
+With --demos it asks the same at the demonstrations' own lift starts (10 steps after the gripper first
+closes): per group of demonstrations (straight, drifting +x, drifting -x), the summed x commands of the
+demonstrated chunk beside the policy's, mean and spread over --samples noises.
 """
 
 from __future__ import annotations
@@ -15,10 +20,12 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+import numpy as np
 import torch
 
 from inspo_bench.episode import play_episode
 from inspo_bench.policies.shipped import shipped
+from inspo_bench.policies.train import dataset_path
 from inspo_bench.registry import steerer_class
 from inspo_bench.scenestore import frozen_scenes
 from inspo_bench.spec import Scene, load_suite
@@ -54,12 +61,37 @@ class ModeCount:
         pass
 
 
+GRASP_STEPS = 10  # the expert's grasp phase: the lift begins this many steps after the gripper closes
+
+
+def demo_lift_starts(policy: Any, samples: int) -> None:
+    with np.load(dataset_path("lift")) as data:
+        obs, actions, ends, side = data["obs"], data["action"], data["episode_ends"], data["style"][:, 4]
+    start, rows = 0, []
+    noise = torch.randn((samples, *policy.noise_shape), generator=torch.Generator().manual_seed(0))
+    for end in ends:
+        lift = start + int(np.argmax(actions[start:end, 6] > 0)) + GRASP_STEPS + 1
+        with torch.no_grad():
+            cond = policy.encode({"state": torch.as_tensor(obs[lift - 1:lift + 1][None], dtype=torch.float32)})
+            chunks = policy.sample(cond.expand(samples, -1), noise)  # (samples, steps from now, 7)
+        steps = min(chunks.shape[1], end - lift)  # compared over the same steps, within the demonstration
+        summed = chunks[:, :steps, 0].sum(dim=1).numpy()
+        rows.append((float(actions[lift:lift + steps, 0].sum()), float(summed.mean()), float(summed.std())))
+        start = end
+    table = np.array(rows)
+    for name, chosen in (("straight", side == 0), ("drifting +x", side > 0), ("drifting -x", side < 0)):
+        demo, mean, spread = table[chosen].mean(axis=0)
+        print(f"{name:12s} {int(chosen.sum()):2d} demos  summed x commands: demonstrated {demo:+.2f}  "
+              f"policy {mean:+.2f} (spread over noises {spread:.2f})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--policy", default="drifting", choices=("drifting", "diffusion"))
     parser.add_argument("--trials", default="4,5", help="comma list of lift50 trial indices")
     parser.add_argument("--samples", type=int, default=128)
     parser.add_argument("--plans", type=int, default=2)
+    parser.add_argument("--demos", action="store_true", help="ask at the demonstrations' own lift starts")
     args = parser.parse_args()
     suite = load_suite("lift50")
     try:
@@ -69,6 +101,9 @@ def main() -> None:
     if any(not 0 <= t < suite.n_scenes for t in trials) or args.samples < 1 or args.plans < 1:
         parser.error(f"--trials must lie in 0..{suite.n_scenes - 1}, --samples and --plans >= 1")
     torch.set_num_threads(1)
+    if args.demos:
+        demo_lift_starts(shipped(suite, args.policy), args.samples)
+        return
     task = suite.make_task()
     assert isinstance(task, LiftTask)
     policy = shipped(suite, args.policy)
