@@ -18,6 +18,7 @@ demonstrated chunk beside the policy's, mean and spread over --samples noises.
 from __future__ import annotations
 
 import argparse
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,8 @@ from inspo_bench.policies.train import dataset_path
 from inspo_bench.registry import steerer_class
 from inspo_bench.scenestore import frozen_scenes
 from inspo_bench.spec import Scene, load_suite
+from inspo_bench.tasks.arm.obstacle import SphereKeepOut
+from inspo_bench.tasks.lift.expert import GRASP_STEPS, Style
 from inspo_bench.tasks.lift.task import POINTS, LiftTask
 
 DRIFT_M = 0.02
@@ -37,8 +40,10 @@ DRIFT_M = 0.02
 class ModeCount:
     """An episode observer that sorts the policy's chunks at the first planning calls after the grasp."""
 
-    def __init__(self, task: LiftTask, scene: Scene, samples: int, plans: int, clearance: float) -> None:
-        self.task, self.scene, self.samples, self.plans, self.clearance = task, scene, samples, plans, clearance
+    def __init__(self, task: LiftTask, scene: Scene, samples: int, plans: int, margin: float) -> None:
+        self.task, self.scene, self.samples, self.plans, self.margin = task, scene, samples, plans, margin
+        centre = torch.as_tensor(task.sphere_centre(scene), dtype=torch.float32)
+        self.keep_out = SphereKeepOut(centre.expand(task.horizon, 3), task.radius, POINTS)  # the suite's, on
         self.seen = 0
 
     def planned(self, ctx: Any, plan: Any) -> None:
@@ -48,11 +53,9 @@ class ModeCount:
         policy = ctx.policy
         noise = torch.randn((self.samples, *policy.noise_shape), generator=torch.Generator().manual_seed(self.seen))
         with torch.no_grad():
-            features = self.task.predictor()(policy.sample(ctx.cond.expand(self.samples, -1), noise))[:, :, 0]
-        centre = torch.as_tensor(self.task.sphere_centre(self.scene), dtype=features.dtype)
-        points = features.reshape(self.samples, features.shape[1], POINTS, 3)
-        feasible = (points - centre).norm(dim=-1).amin(dim=(1, 2)) > self.clearance
-        drift = (features[:, -1, 0] - features[:, 0, 0]).abs() > DRIFT_M
+            features = self.task.predictor()(policy.sample(ctx.cond.expand(self.samples, -1), noise))
+        feasible = self.keep_out.violation(features, self.margin).amax(dim=(1, 2)) <= 0
+        drift = (features[:, -1, 0, 0] - features[:, 0, 0, 0]).abs() > DRIFT_M
         print(f"trial {self.scene.index:2d}  step {self.task.t:3d}  eef z {self.task.sim.eef_pos[2]:.3f} m  "
               f"drifting {int(drift.sum()):3d}/{self.samples} (feasible {int((drift & feasible).sum()):3d})  "
               f"straight {int((~drift).sum()):3d} (feasible {int((~drift & feasible).sum()):3d})", flush=True)
@@ -61,12 +64,10 @@ class ModeCount:
         pass
 
 
-GRASP_STEPS = 10  # the expert's grasp phase: the lift begins this many steps after the gripper closes
-
-
 def demo_lift_starts(policy: Any, samples: int) -> None:
     with np.load(dataset_path("lift")) as data:
-        obs, actions, ends, side = data["obs"], data["action"], data["episode_ends"], data["style"][:, 4]
+        side = data["style"][:, [f.name for f in fields(Style)].index("side")]
+        obs, actions, ends = data["obs"], data["action"], data["episode_ends"]
     start, rows = 0, []
     noise = torch.randn((samples, *policy.noise_shape), generator=torch.Generator().manual_seed(0))
     for end in ends:
@@ -108,9 +109,8 @@ def main() -> None:
     assert isinstance(task, LiftTask)
     policy = shipped(suite, args.policy)
     scenes, _ = frozen_scenes(suite, suite.n_scenes)
-    clearance = task.radius + suite.plan_margin
     for index in trials:
-        observer = ModeCount(task, scenes[index], args.samples, args.plans, clearance)
+        observer = ModeCount(task, scenes[index], args.samples, args.plans, suite.plan_margin)
         play_episode(task, policy, steerer_class("none")(), scenes[index], suite, nominal=True, observer=observer)
 
 

@@ -93,7 +93,10 @@ def test_the_prediction_carries_block_and_fingers_with_the_eef(task: LiftTask) -
     assert features.shape == (2, 16, 1, 12)
     now = torch.as_tensor(outcomes[-1].features, dtype=torch.float32).reshape(4, 3)
     offsets = features[0, 0, 0].reshape(4, 3) - features[0, 0, 0, :3]
-    torch.testing.assert_close(offsets, now - now[0], atol=1e-4, rtol=0)  # less the turn still under way
+    _, turn = task._paths(task.pos_model, task.rot_model)(actions.detach())  # the turn still under way
+    expected = now - now[0]
+    expected[2:] = rollout.rotate(expected[2:], turn[0, 0].expand(2, 3))  # the fingertips turn with the wrist
+    torch.testing.assert_close(offsets, expected, atol=1e-5, rtol=0)
     (grad,) = torch.autograd.grad(features[..., 5].sum(), actions)  # the block's height moves with dz
     assert float(grad[..., 2].abs().sum()) > 0
 

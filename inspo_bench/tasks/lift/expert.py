@@ -30,6 +30,7 @@ __all__ = ["LiftExpert", "Style", "run_expert"]
 OPEN, CLOSE = -1.0, 1.0
 TURNED = np.radians(2.0)  # the wrist's turn counts as done within this of the wanted heading
 DRIFT_AT_MAX = 0.06  # m: a drifting lift veers after rising straight by up to this much
+GRASP_STEPS = 10  # steps the gripper closes on the block, standing still, before the lift begins
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,7 @@ class LiftExpert:
                 self._next("grasp")
             return self._move(sim, target, OPEN, s.speed)
         if self.phase == "grasp":
-            if self.timer > 10:
+            if self.timer > GRASP_STEPS:
                 self._next("lift")
                 self.grasp_xy, self.grasp_z = sim.eef_pos[:2].copy(), float(sim.eef_pos[2])
             return self._move(sim, sim.eef_pos, CLOSE, s.speed)
