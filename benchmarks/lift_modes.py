@@ -2,6 +2,7 @@
 
     python benchmarks/lift_modes.py [--policy drifting|diffusion] [--trials 4,5] [--samples 128] [--plans 2]
     python benchmarks/lift_modes.py --demos [--policy drifting|diffusion] [--samples 64]
+    python benchmarks/lift_modes.py --demos --checkpoint results/probe.pt  (a checkpoint of --policy's kind)
 
 Plays each trial nominally (no sphere, no steering) with the shipped policy; at the first --plans
 planning calls after the grasp it draws --samples noises and sorts the chunks they give by the rollout
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,7 +29,7 @@ import torch
 from inspo_bench.episode import play_episode
 from inspo_bench.policies.shipped import shipped
 from inspo_bench.policies.train import dataset_path
-from inspo_bench.registry import steerer_class
+from inspo_bench.registry import policy_kind, steerer_class
 from inspo_bench.scenestore import frozen_scenes
 from inspo_bench.spec import Scene, load_suite
 from inspo_bench.tasks.arm.obstacle import SphereKeepOut
@@ -93,6 +95,7 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=128)
     parser.add_argument("--plans", type=int, default=2)
     parser.add_argument("--demos", action="store_true", help="ask at the demonstrations' own lift starts")
+    parser.add_argument("--checkpoint", default="", help="a checkpoint of --policy's kind instead of the shipped one")
     args = parser.parse_args()
     suite = load_suite("lift50")
     try:
@@ -102,12 +105,12 @@ def main() -> None:
     if any(not 0 <= t < suite.n_scenes for t in trials) or args.samples < 1 or args.plans < 1:
         parser.error(f"--trials must lie in 0..{suite.n_scenes - 1}, --samples and --plans >= 1")
     torch.set_num_threads(1)
+    policy = policy_kind(args.policy).load(Path(args.checkpoint)) if args.checkpoint else shipped(suite, args.policy)
     if args.demos:
-        demo_lift_starts(shipped(suite, args.policy), args.samples)
+        demo_lift_starts(policy, args.samples)
         return
     task = suite.make_task()
     assert isinstance(task, LiftTask)
-    policy = shipped(suite, args.policy)
     scenes, _ = frozen_scenes(suite, suite.n_scenes)
     for index in trials:
         observer = ModeCount(task, scenes[index], args.samples, args.plans, suite.plan_margin)

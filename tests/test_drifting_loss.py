@@ -2,6 +2,8 @@
 
 The same training with positives pooled across the batch (every group attracted to every
 observation's demonstration) must fail the per-condition check: that is the variant DESIGN.md warns of.
+Where only a minority of conditions is bimodal, batch-wide normalisation collapses those conditions
+between their modes and per-group normalisation keeps both.
 """
 
 from __future__ import annotations
@@ -56,6 +58,36 @@ def test_drifting_learns_both_modes_for_each_condition() -> None:
 
 def test_pooled_positives_variant_fails_the_same_check() -> None:
     assert not _modes_ok(_train(pooled=True))
+
+
+def _train_rare_choice(per_group: bool, steps: int = 1500, batch: int = 64, group: int = 8) -> nn.Module:
+    """Conditions c in [-1, 1]: above 0.5 the demonstrations choose y = -0.6 or 0.6, elsewhere y = 0."""
+    torch.manual_seed(0)
+    net = nn.Sequential(nn.Linear(3, 128), nn.Mish(), nn.Linear(128, 128), nn.Mish(), nn.Linear(128, 2))
+    optim = torch.optim.Adam(net.parameters(), lr=2e-3)
+    for _ in range(steps):
+        cond = torch.rand(batch) * 2 - 1
+        choice = torch.tensor(MODES_Y)[torch.randint(0, 2, (batch, 4))]
+        y = torch.where(cond[:, None] > 0.5, choice, torch.zeros(batch, 4))
+        pos = torch.stack([0.6 * cond[:, None].expand(batch, 4), y], -1) + 0.01 * torch.randn(batch, 4, 2)
+        gen = net(torch.cat([torch.randn(batch * group, 2), cond.repeat_interleave(group)[:, None]], -1))
+        loss = drifting_loss(gen.view(batch, group, 2), pos, per_group=per_group)
+        optim.zero_grad()
+        loss.backward()
+        optim.step()
+    return net
+
+
+def _both_modes_at(net: nn.Module, cond: float) -> bool:
+    with torch.no_grad():
+        y = net(torch.cat([torch.randn(400, 2), torch.full((400, 1), cond)], -1))[:, 1]
+    shares = [float(((y - mode).abs() < 0.25).float().mean()) for mode in MODES_Y]
+    return min(shares) > 0.25
+
+
+def test_per_group_normalisation_keeps_a_rare_choice_that_batch_normalisation_collapses() -> None:
+    assert _both_modes_at(_train_rare_choice(per_group=True), 0.9)
+    assert not _both_modes_at(_train_rare_choice(per_group=False), 0.9)
 
 
 def test_loss_gradient_moves_samples_towards_their_positives() -> None:

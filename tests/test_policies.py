@@ -152,4 +152,19 @@ def test_training_any_kind_writes_a_checkpoint_with_its_spec(cli, tmp_path: Path
         (Feature("state", "state", (18,)),), 2, 16, 2)
     card = json.loads(out.with_suffix(".card.json").read_text())
     assert card["steps"] == 2 and card["spec"] == data["spec"]
-    assert (card["config"]["options"] == {"group": 8, "grouping": "timestep"}) == (kind == "drifting")
+    drifting_defaults = {"group": 8, "grouping": "timestep", "positives": 1, "scale": "batch",
+                         "temperatures": [0.02, 0.05, 0.2]}
+    assert (json.loads(json.dumps(card["config"]["options"])) == drifting_defaults) == (kind == "drifting")
+
+
+def test_drifting_trains_on_pooled_positives_with_per_group_kernels(cli, tmp_path: Path) -> None:
+    out = tmp_path / "pooled.pt"
+    code, _, err = cli("train", "--task", "pusht", "--steps", "2", "--batch", "4", "--dims", "16,32", "--eval-every",
+                       "0", "--final-episodes", "1", "--positives", "3", "--option", "scale=group", "--option",
+                       "temperatures=[0.05,1.0]", "--out", str(out))
+    assert code == 0, err
+    options = json.loads(out.with_suffix(".card.json").read_text())["config"]["options"]
+    assert options["positives"] == 3 and options["scale"] == "group" and options["temperatures"] == [0.05, 1.0]
+    code, _, err = cli("train", "--task", "pusht", "--steps", "1", "--option", "temperatures=[0]", "--out",
+                       str(tmp_path / "bad.pt"))
+    assert code == 2 and "temperatures" in err

@@ -118,6 +118,9 @@ def train(
                                               "(G, default 8).")] = None,
     grouping: Annotated[str | None, typer.Option("--grouping", help="Drifting groups: timestep (default) | "
                                                  "chunk.")] = None,
+    positives: Annotated[int | None, typer.Option("--positives", help="Drifting: positives per observation, its own "
+                                                  "chunk and the nearest P-1 other demonstrations' (default 1).")]
+    = None,
     option: Annotated[list[str] | None, typer.Option("--option", help="The policy kind's own training option "
                                                      "KEY=VALUE.")] = None,
     lr: Annotated[float, typer.Option("--lr", help="Peak learning rate (cosine decay).")] = 3e-4,
@@ -145,7 +148,7 @@ def train(
     encoder = {"crop": crop, "keypoints": keypoints, "widths": _integers("--encoder-widths", encoder_widths),
                "blocks": _integers("--encoder-blocks", encoder_blocks)}
     cfg = TrainConfig(task=task, obs=obs, kind=policy, dataset=dataset, minutes=minutes, max_steps=steps,
-                      batch=batch, options=_kind_options(group, grouping, option or []), lr=lr,
+                      batch=batch, options=_kind_options(group, grouping, positives, option or []), lr=lr,
                       down_dims=_integers("--dims", dims) or (), encoder={k: v for k, v in encoder.items() if v},
                       eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
                       seed=seed, init=init, command="inspo-bench " + " ".join(cli_app.ARGV))
@@ -206,11 +209,12 @@ def render_demos(
               f"frames/s, {workers} workers), {meta['bytes'] / 1e6:.0f} MB")
 
 
-def _kind_options(group: int | None, grouping: str | None, items: list[str]) -> dict[str, Any]:
+def _kind_options(group: int | None, grouping: str | None, positives: int | None,
+                  items: list[str]) -> dict[str, Any]:
     """The kind's TrainOptions given on the command line (the kind itself validates them)."""
     from inspo_bench.cli.run import parse_params
 
-    named = {"group": group, "grouping": grouping}
+    named = {"group": group, "grouping": grouping, "positives": positives}
     return {**{k: v for k, v in named.items() if v is not None}, **parse_params(items)}
 
 

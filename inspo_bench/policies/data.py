@@ -25,6 +25,7 @@ class Windows:
     obs: torch.Tensor  # (F, D) the stored per-step state observations, one row per dataset step
     digest: str  # sha256 of the dataset file
     episodes: int
+    episode: torch.Tensor  # (N,) the episode each window belongs to
 
 
 def load_windows(path: Path, observe: int, predict: int) -> Windows:
@@ -36,7 +37,7 @@ def load_windows(path: Path, observe: int, predict: int) -> Windows:
         raise UserError(f"dataset {path} does not exist (make it with `inspo-bench demos`)") from None
     except (OSError, ValueError, KeyError) as exc:
         raise UserError(f"dataset {path} is unreadable: {exc}") from None
-    obs_windows, act_windows = [], []
+    obs_windows, act_windows, episode = [], [], []
     starts = np.concatenate([[0], ends[:-1]])
     for start, end in zip(starts, ends, strict=True):
         length = end - start
@@ -44,6 +45,8 @@ def load_windows(path: Path, observe: int, predict: int) -> Windows:
         obs_windows.append(np.clip(t[:, None] + np.arange(-observe + 1, 1)[None], 0, length - 1) + start)
         act_idx = np.clip(t[:, None] + np.arange(-observe + 1, predict - observe + 1)[None], 0, length - 1) + start
         act_windows.append(actions[act_idx])
+        episode.append(np.full(length, len(episode)))
     return Windows(torch.as_tensor(np.concatenate(obs_windows), dtype=torch.long),
                    torch.as_tensor(np.concatenate(act_windows), dtype=torch.float32),
-                   torch.as_tensor(obs, dtype=torch.float32), hashlib.sha256(raw).hexdigest(), len(ends))
+                   torch.as_tensor(obs, dtype=torch.float32), hashlib.sha256(raw).hexdigest(), len(ends),
+                   torch.as_tensor(np.concatenate(episode), dtype=torch.long))

@@ -23,13 +23,17 @@ def _pairwise(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def drift_goal(gen: torch.Tensor, pos: torch.Tensor,
-               temperatures: tuple[float, ...] = TEMPERATURES) -> tuple[torch.Tensor, torch.Tensor]:
-    """gen (B, G, S), pos (B, P, S) -> (goal, scale): the goal for each generated sample, in scaled units."""
+def drift_goal(gen: torch.Tensor, pos: torch.Tensor, temperatures: tuple[float, ...] = TEMPERATURES,
+               per_group: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+    """gen (B, G, S), pos (B, P, S) -> (goal, scale): the goal for each generated sample, in scaled units.
+
+    `per_group` normalises distances by each group's own mean and each force by its group's RMS instead
+    of the batch's: where most groups are nearly deterministic, a group that should be multimodal but has
+    collapsed between its modes sees its positives far away in batch units, and its field vanishes."""
     n_gen, dim = gen.shape[1], gen.shape[2]
     targets = torch.cat([gen, pos], dim=1)  # negatives (the generated samples) first, then positives
     dist = _pairwise(gen, targets)  # (B, G, G + P)
-    scale = dist.mean().clamp(min=1e-3)
+    scale = (dist.mean(dim=(1, 2), keepdim=True) if per_group else dist.mean()).clamp(min=1e-3)
     coord_scale = (scale / dim**0.5).clamp(min=1e-3)
     x, y = gen / coord_scale, targets / coord_scale
     dist = dist / scale
@@ -42,13 +46,17 @@ def drift_goal(gen: torch.Tensor, pos: torch.Tensor,
         # Repulsion is weighted by the attraction mass and vice versa: this keeps V anti-symmetric.
         coeff = torch.cat([-neg * positive.sum(-1, keepdim=True), positive * neg.sum(-1, keepdim=True)], dim=-1)
         force = coeff @ y - coeff.sum(-1, keepdim=True) * x
-        field += force / (force.pow(2).mean().clamp(min=1e-8).sqrt())
+        rms = force.pow(2).mean(dim=(1, 2), keepdim=True) if per_group else force.pow(2).mean()
+        field += force / rms.clamp(min=1e-8).sqrt()
     return x + field, coord_scale
 
 
-def drifting_loss(gen: torch.Tensor, pos: torch.Tensor,
-                  temperatures: tuple[float, ...] = TEMPERATURES) -> torch.Tensor:
-    """Scalar loss for generated samples gen (B, G, S) and positives pos (B, P, S)."""
+def drifting_loss(gen: torch.Tensor, pos: torch.Tensor, temperatures: tuple[float, ...] = TEMPERATURES,
+                  per_group: bool = False) -> torch.Tensor:
+    """Scalar loss for generated samples gen (B, G, S) and positives pos (B, P, S).
+
+    The goal is expressed in data units and the error divided by the batch's mean scale, so a group
+    normalised by its own scale pulls as far as its own drift, no farther."""
     gen, pos = gen.float(), pos.float()
-    goal, coord_scale = drift_goal(gen.detach(), pos, temperatures)
-    return (gen / coord_scale - goal).pow(2).mean()
+    goal, coord_scale = drift_goal(gen.detach(), pos, temperatures, per_group)
+    return ((gen - goal * coord_scale) / coord_scale.mean()).pow(2).mean()

@@ -28,6 +28,7 @@ from inspo_bench.frames import demo_frames
 from inspo_bench.policies.base import PolicySpec
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
 from inspo_bench.policies.data import Windows, load_windows
+from inspo_bench.policies.neighbours import neighbour_windows
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.vision import EncoderConfig
 from inspo_bench.spec import Scene, SuiteSpec, derive_seed, load_suite
@@ -163,6 +164,12 @@ def kind_options(kind_cls: Any, options: dict[str, Any]) -> Any:
                         f"(its options: {known})") from None
 
 
+def pooled_positives(states: torch.Tensor, windows: Windows, k: int) -> torch.Tensor | None:
+    """(N, k) positive windows per window for a kind that pools them (`positives` > 1), on the normalized
+    state features' history; None for one positive, the window's own chunk."""
+    return None if k <= 1 else neighbour_windows(states[windows.index].flatten(1), windows.episode, k)
+
+
 def train(cfg: TrainConfig, out: Path | None = None,
           on_log: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     kind_cls = registry.policy_kind(cfg.kind)
@@ -196,9 +203,12 @@ def train(cfg: TrainConfig, out: Path | None = None,
     def save() -> str:
         return policy.save(out, ema.shadow)
 
+    positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1))
+
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
         rows = windows.index[idx]
-        return policy.loss(policy.encode({k: v[rows] for k, v in frames.items()}), actions[idx], options)
+        target = actions[idx] if positives is None else actions[positives[idx]]
+        return policy.loss(policy.encode({k: v[rows] for k, v in frames.items()}), target, options)
 
     evals: list[dict[str, float]] = []
     held = heldout_scenes(cfg.task, max(cfg.eval_episodes, cfg.final_eval_episodes))
