@@ -96,10 +96,13 @@ lift-data: install
 	$(PY) -m inspo_bench.tasks.arm.rollout lift
 	$(BENCH) scenes lift --seed 0 --n 50 --workers 2 --format json > suites/lift_scenes.json
 
-# Lift's policies: 40 minutes each on one torch thread, side by side (docs/tasks/lift.md#shipped-policies).
+# Lift's policies: 35 and 40 minutes on one torch thread each, side by side (docs/tasks/lift.md#shipped-policies).
+# The Drifting policy pools 8 demonstrations' chunks as positives, one drift group per chunk, normalized per
+# group, with a wide kernel added: with the defaults it draws the straight lift only, whatever the noise.
 policies-lift: install
-	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy drifting --minutes 40 --eval-every 1000 --eval-episodes 5 \
-	  --final-episodes 20 > results/train_lift_drifting.log 2>&1 & \
+	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy drifting --minutes 35 --eval-every 0 --final-episodes 10 \
+	  --positives 8 --grouping chunk --option scale=group --option 'temperatures=[0.02,0.05,0.2,1.0]' \
+	  > results/train_lift_drifting.log 2>&1 & \
 	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy diffusion --batch 256 --minutes 40 --eval-every 2000 \
 	  --eval-episodes 3 --final-episodes 10 > results/train_lift_diffusion.log 2>&1 & wait
 
