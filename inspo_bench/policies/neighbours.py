@@ -26,9 +26,10 @@ def neighbour_windows(history: torch.Tensor, episode: torch.Tensor, k: int) -> t
         rows = slice(lo, min(lo + ROWS_PER_BLOCK, n))
         dist = torch.cdist(history[rows], history)  # (r, N)
         dist[episode[rows][:, None] == episode[None, :]] = float("inf")
+        columns = episode.expand_as(dist)  # each column's episode
         per_episode = torch.full((dist.shape[0], episodes), float("inf")).scatter_reduce(
-            1, episode.expand_as(dist), dist, reduce="amin")  # (r, E) each episode's closest distance
-        closest_in_episode = dist == per_episode.gather(1, episode.expand_as(dist))
+            1, columns, dist, reduce="amin")  # (r, E) each episode's closest distance
+        closest_in_episode = dist == per_episode.gather(1, columns)
         # one finite score per episode (its closest window), so the k - 1 smallest are k - 1 episodes
         score = torch.where(closest_in_episode, dist, torch.full_like(dist, float("inf")))
         chosen[rows, 1:1 + others] = score.topk(others, dim=1, largest=False).indices

@@ -29,6 +29,7 @@ __all__ = ["LiftExpert", "Style", "run_expert"]
 
 OPEN, CLOSE = -1.0, 1.0
 TURNED = np.radians(2.0)  # the wrist's turn counts as done within this of the wanted heading
+PHASE_CAP = 30  # steps after which the turn or the descent counts as done even short of its target
 DRIFT_AT_MAX = 0.06  # m: a drifting lift veers after rising straight by up to this much
 GRASP_STEPS = 10  # steps the gripper closes on the block, standing still, before the lift begins
 
@@ -79,7 +80,7 @@ class LiftExpert:
         s, cube = self.style, sim.cube_pos
         self.timer += 1
         if self.phase == "turn":
-            if (self.wrist * Rotation.from_quat(sim.eef_quat).inv()).magnitude() < TURNED or self.timer > 30:
+            if (self.wrist * Rotation.from_quat(sim.eef_quat).inv()).magnitude() < TURNED or self.timer > PHASE_CAP:
                 self._next("approach")
             return self._move(sim, self.start, OPEN, s.speed)
         if self.phase == "approach":
@@ -89,7 +90,7 @@ class LiftExpert:
             return self._move(sim, target, OPEN, s.speed)
         if self.phase == "descend":
             target = np.array([cube[0], cube[1], cube[2] - 0.005])
-            if np.linalg.norm(target - sim.eef_pos) < 0.008 or self.timer > 30:
+            if np.linalg.norm(target - sim.eef_pos) < 0.008 or self.timer > PHASE_CAP:
                 self._next("grasp")
             return self._move(sim, target, OPEN, s.speed)
         if self.phase == "grasp":
