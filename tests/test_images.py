@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -112,6 +113,25 @@ def test_an_image_policy_trains_end_to_end_from_rendered_demonstrations(cli, iso
     assert noise.grad is not None and torch.isfinite(noise.grad).all()
     problem = policy.spec.mismatch(load_suite("pusht").make_task().features, 2, 16, 2)
     assert problem is not None and "image" in problem
+    # a second kind starts from these encoders and keeps them fixed; other encoders are refused
+    tiny = ("--task", "pusht", "--obs", "image", "--policy", "diffusion", "--batch", "4", "--dims", "16,32",
+            "--encoder-widths", "8,16", "--encoder-blocks", "1,1", "--keypoints", "4", "--eval-every", "0",
+            "--final-episodes", "1", "--dataset", str(dataset))
+    second = isolated / "img_diffusion.pt"
+    code, _, err = cli("train", *tiny, "--steps", "3", "--init-encoders", str(out), "--freeze-encoders",
+                       "--out", str(second))
+    assert code == 0, err
+    theirs = load_checkpoint(second)[0]["state_dict"]
+    assert all(torch.equal(v, theirs[k]) for k, v in data["state_dict"].items() if k.startswith("encoders."))
+    assert not all(torch.equal(v, theirs[k]) for k, v in data["state_dict"].items() if k.startswith("unet."))
+    card = json.loads(second.with_suffix(".card.json").read_text())
+    assert card["init_encoders"] == {"checkpoint": out.name, "sha256": load_checkpoint(out)[1], "kind": "drifting",
+                                     "frozen": True}
+    code, _, err = cli("train", *tiny[:-4], "--keypoints", "8", *tiny[-4:], "--steps", "1", "--init-encoders",
+                       str(out), "--out", str(second))
+    assert code == 2 and "--init-encoders" in err and "Traceback" not in err
+    code, _, err = cli("train", *tiny, "--steps", "1", "--freeze-encoders", "--out", str(second))
+    assert code == 2 and "--init-encoders" in err
 
 
 def test_bad_encoder_options_are_one_line_errors(cli, isolated: Path) -> None:

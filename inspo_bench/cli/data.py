@@ -132,6 +132,10 @@ def train(
     dataset: Annotated[str, typer.Option("--dataset", help="Demonstrations npz (default: shipped).")] = "",
     out_path: Annotated[Path | None, typer.Option("--out", help="Checkpoint path (default: shipped place).")] = None,
     init: Annotated[str, typer.Option("--init", help="Continue from this checkpoint (same kind and widths).")] = "",
+    init_encoders: Annotated[str, typer.Option("--init-encoders", help="Images: start the image encoders from this "
+                                               "checkpoint of any kind (same cameras and encoder).")] = "",
+    freeze_encoders: Annotated[bool, typer.Option("--freeze-encoders", help="Images: keep the --init-encoders "
+                                                  "weights fixed.")] = False,
     crop: Annotated[int | None, typer.Option("--crop", help="Images: random-crop side in training, centre crop at "
                                              "run time (default 84 of 96 px, 76 of 84).")] = None,
     encoder_widths: Annotated[str | None, typer.Option("--encoder-widths", help="Images: ResNet stage widths "
@@ -151,7 +155,8 @@ def train(
                       batch=batch, options=_kind_options(group, grouping, positives, option or []), lr=lr,
                       down_dims=_integers("--dims", dims) or (), encoder={k: v for k, v in encoder.items() if v},
                       eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
-                      seed=seed, init=init, command="inspo-bench " + " ".join(cli_app.ARGV))
+                      seed=seed, init=init, init_encoders=init_encoders,
+                      freeze_encoders=freeze_encoders, command="inspo-bench " + " ".join(cli_app.ARGV))
     progress = progress_bar()
     bar = progress.add_task(f"train {policy}", total=steps if steps < 1_000_000 else None, info="")
     last_eval = {"score": float("nan")}

@@ -62,6 +62,8 @@ class TrainConfig:
     final_eval_episodes: int = 20
     seed: int = 0
     init: str = ""  # a checkpoint of the same kind and architecture to continue from (its EMA weights)
+    init_encoders: str = ""  # a checkpoint of any kind whose image encoders to start from (same cameras and config)
+    freeze_encoders: bool = False  # keep the image encoders as initialized (random crops still apply)
     command: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -77,8 +79,9 @@ class EMA:
     def update(self, net: torch.nn.Module) -> None:
         self.updates += 1
         decay = min(self.max_decay, 1.0 - (1.0 + self.updates) ** -0.75)
-        for s, p in zip(self.shadow.state_dict().values(), net.state_dict().values(), strict=True):
-            if s.dtype.is_floating_point:
+        frozen = {name for name, p in net.named_parameters() if not p.requires_grad}  # kept exactly as loaded
+        for (name, s), p in zip(self.shadow.state_dict().items(), net.state_dict().values(), strict=True):
+            if s.dtype.is_floating_point and name not in frozen:
                 s.mul_(decay).add_(p.detach(), alpha=1.0 - decay)
             else:
                 s.copy_(p)
@@ -127,6 +130,21 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
               "seconds": card.get("seconds"),
               "data_sha256": card.get("data", {}).get("sha256"), "init": card.get("init")}
     return record, MinMax.from_state(data["obs_norm"]), MinMax.from_state(data["act_norm"])
+
+
+def _encoders_from(path: Path, net_cfg: dict[str, Any], net: torch.nn.Module, freeze: bool) -> dict[str, Any]:
+    """Load the image encoders of a checkpoint of any kind into `net` (same cameras and encoder config, else a
+    one-line error), so a second policy kind starts from features one kind already learned; `freeze` keeps
+    them fixed, which also spares the encoders' backward pass. Returns the record for the card."""
+    data, digest = load_checkpoint(path)
+    theirs, mine = data["config"].get("vision"), net_cfg.get("vision")
+    if not mine or theirs != mine:
+        raise UserError(f"--init-encoders {path}: its image encoders {theirs} differ from this run's {mine}")
+    encoders = {k: v for k, v in data["state_dict"].items() if k.startswith("encoders.")}
+    net.load_state_dict({**net.state_dict(), **encoders})
+    if freeze:
+        net.encoders.requires_grad_(False)
+    return {"checkpoint": path.name, "sha256": digest, "kind": data["kind"], "frozen": freeze}
 
 
 def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows) -> dict[str, torch.Tensor]:
@@ -193,11 +211,15 @@ def train(cfg: TrainConfig, out: Path | None = None,
     init: dict[str, Any] | None = None
     if cfg.init:  # keep the normalization the weights were trained under
         init, policy.obs_norm, policy.act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, policy.net)
+    if cfg.freeze_encoders and not cfg.init_encoders:
+        raise UserError("--freeze-encoders needs --init-encoders")
+    encoders = _encoders_from(Path(cfg.init_encoders), net_cfg, policy.net, cfg.freeze_encoders) \
+        if cfg.init_encoders else None
     net = policy.net
     actions = policy.act_norm.normalize(windows.actions)
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
-    optim = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=1e-6)
+    optim = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=cfg.lr, weight_decay=1e-6)
     out = out or CHECKPOINT_DIR / f"{suite_name}_{cfg.kind}.pt"
 
     def save() -> str:
@@ -242,7 +264,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
                      "windows": len(actions)},
             "steps": step, "seconds": round(seconds, 1), "parameters": params,
             "config": {**asdict(cfg), "options": asdict(options)}, "spec": spec.to_dict(),
-            "evals": evals, **({"init": init} if init else {}),
+            "evals": evals, **({"init": init} if init else {}), **({"init_encoders": encoders} if encoders else {}),
             "heldout_score": {"episodes": cfg.final_eval_episodes, "mean_task_score": final},
             "torch": torch.__version__}
     out.with_suffix(".card.json").write_text(json.dumps(card, indent=1) + "\n")
