@@ -63,7 +63,7 @@ class TrainConfig:
     seed: int = 0
     init: str = ""  # a checkpoint of the same kind and architecture to continue from (its EMA weights)
     init_encoders: str = ""  # a checkpoint of any kind whose image encoders to start from (same cameras and config)
-    freeze_encoders: bool = False  # keep the image encoders as initialized (random crops still apply)
+    freeze_encoders: bool = False  # keep the image encoders as initialized; their outputs are computed once
     command: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -135,7 +135,7 @@ def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
 def _encoders_from(path: Path, net_cfg: dict[str, Any], net: torch.nn.Module, freeze: bool) -> dict[str, Any]:
     """Load the image encoders of a checkpoint of any kind into `net` (same cameras and encoder config, else a
     one-line error), so a second policy kind starts from features one kind already learned; `freeze` keeps
-    them fixed, which also spares the encoders' backward pass. Returns the record for the card."""
+    them fixed (their outputs are then computed once, frozen_features). Returns the record for the card."""
     data, digest = load_checkpoint(path)
     theirs, mine = data["config"].get("vision"), net_cfg.get("vision")
     if not mine or theirs != mine:
@@ -145,6 +145,19 @@ def _encoders_from(path: Path, net_cfg: dict[str, Any], net: torch.nn.Module, fr
     if freeze:
         net.encoders.requires_grad_(False)
     return {"checkpoint": path.name, "sha256": digest, "kind": data["kind"], "frozen": freeze}
+
+
+@torch.no_grad()
+def frozen_features(net: torch.nn.Module, frames: dict[str, torch.Tensor],
+                    chunk: int = 1024) -> dict[str, torch.Tensor]:
+    """Every frame's features through its frozen encoder, once, on the centre crop the policy sees at run
+    time: the U-Net then trains at the speed of a state policy (without crop augmentation)."""
+    features = {}
+    for name, encoder in net.encoders.items():
+        encoder.eval()
+        rows = frames[name]
+        features[name] = torch.cat([encoder(rows[i:i + chunk]) for i in range(0, len(rows), chunk)])
+    return features
 
 
 def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows) -> dict[str, torch.Tensor]:
@@ -226,11 +239,14 @@ def train(cfg: TrainConfig, out: Path | None = None,
         return policy.save(out, ema.shadow)
 
     positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1))
+    encoded = frozen_features(net, frames) if cfg.freeze_encoders else {}
+    inputs = {k: v for k, v in frames.items() if k not in encoded}
 
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
         rows = windows.index[idx]
         target = actions[idx] if positives is None else actions[positives[idx]]
-        return policy.loss(policy.encode({k: v[rows] for k, v in frames.items()}), target, options)
+        cond = policy.encode({k: v[rows] for k, v in inputs.items()}, {k: v[rows] for k, v in encoded.items()})
+        return policy.loss(cond, target, options)
 
     evals: list[dict[str, float]] = []
     held = heldout_scenes(cfg.task, max(cfg.eval_episodes, cfg.final_eval_episodes))

@@ -57,10 +57,13 @@ class UnetPolicy:
     def chunk_shape(self) -> tuple[int, int]:
         return (self.spec.predict, self.spec.action_dim)
 
-    def encode(self, obs: ObsHistory) -> torch.Tensor:
+    def encode(self, obs: ObsHistory, encoded: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Each step's image features (one encoder per camera), then its normalized state features,
-        over the T_o history, flattened: (B, T_o * D)."""
-        parts = [self.net.encoders[f.name](obs[f.name]) for f in self.spec.features if f.kind == "image"]
+        over the T_o history, flattened: (B, T_o * D). `encoded` holds cameras' encoder outputs
+        (B, T_o, out_dim) already known, used in place of their frames (training on frozen encoders)."""
+        known = encoded or {}
+        parts = [known[f.name] if f.name in known else self.net.encoders[f.name](obs[f.name])
+                 for f in self.spec.features if f.kind == "image"]
         states = [obs[f.name] for f in self.spec.features if f.kind == "state"]
         if states:
             parts.append(self.obs_norm.normalize(torch.cat(states, dim=-1)))

@@ -1,0 +1,168 @@
+"""A scripted LIBERO-Spatial expert on privileged state with per-episode style: pinch the bowl's rim from
+above, lift to a carry height, carry it to the plate straight or past a waypoint to either side, lower it
+onto the plate, let go and rise.
+
+The fingers close along the world's y axis, so the expert grasps the rim where its wall runs along x: at
+the bowl's centre plus or minus one rim radius in y (which side is the style's), with the fingers half
+closed first so that the outer one clears a drawer's wall or a box beside the bowl.
+Styles vary the approach height, the carry height, the speeds, a lateral waypoint (none, or 6-12 cm to
+either side of the carry's midpoint) and pauses during the carry, so the policy's noise has ways around an
+obstacle on the carry path and a reason to wait.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from inspo_bench.tasks.arm.expert import pose_command, run_expert
+from inspo_bench.tasks.libero_spatial.sim import BOWL, PLATE, LiberoSim
+
+__all__ = ["LiberoExpert", "Style", "run_expert"]
+
+OPEN, CLOSE, HOLD = -1.0, 1.0, 0.0  # the gripper moves 1/10 of its range per step toward open or closed, or holds
+NARROW_STEPS = 6  # closing steps at the start of the approach: fingertips about 2.3 cm either side, not 4.7
+RIM = 0.047  # m: the bowl's rim radius (its wall's collision boxes)
+GRASP_Z = 0.03  # m: the grip site above the bowl's origin when pinching the rim
+PLACE_Z = 0.045  # m: the grip site above the plate's origin when the bowl rests on it
+GRIP_STEPS = 10  # steps the gripper closes (or opens) standing still
+REHEARSAL_STEPS = 150  # steps a rehearsal of the grasp may take to reach the carry
+LIFTED = 0.03  # m: the bowl risen this far above its start by the carry means the grasp holds
+PHASE_CAP = 60  # steps after which a move counts as done even short of its target
+REACHED = 0.01  # m
+
+
+@dataclass(frozen=True)
+class Style:
+    speed: float  # largest |action| on position axes while approaching
+    hover: float  # approach height above the rim (m)
+    carry_speed: float  # largest |action| on position axes while carrying
+    carry_height: float  # how far (m) the bowl is carried above the higher of its start and the plate
+    side: float  # lateral waypoint offset from the carry's midpoint (m), 0 = straight
+    rim_side: float  # +1 or -1: which side of the rim (in y) to pinch
+    pause_chance: float  # chance per carry step of a pause
+    pause_steps: int
+
+    @staticmethod
+    def sample(rng: np.random.Generator) -> Style:
+        side = 0.0 if rng.random() < 0.4 else float(rng.uniform(0.06, 0.12)) * (1 if rng.random() < 0.5 else -1)
+        return Style(speed=float(rng.uniform(0.8, 1.0)), hover=float(rng.uniform(0.03, 0.08)),
+                     carry_speed=float(rng.uniform(0.7, 1.0)), carry_height=float(rng.uniform(0.08, 0.15)),
+                     side=side, rim_side=1.0 if rng.random() < 0.5 else -1.0,
+                     pause_chance=0.0 if rng.random() < 0.4 else float(rng.uniform(0.01, 0.03)),
+                     pause_steps=int(rng.integers(3, 9)))
+
+
+class LiberoExpert:
+    """Stateful: call `act(sim)` once per control step; `done` once it has let go of the bowl and risen."""
+
+    def __init__(self, style: Style, rng: np.random.Generator, rehearsal: bool = False) -> None:
+        self.style, self.rng, self.rehearsal = style, rng, rehearsal
+        self.phase, self.timer, self.pausing = "approach", 0, 0
+        self.rim_side = style.rim_side
+        self.wrist: Rotation | None = None
+        self.offset = np.zeros(3)  # the grip site relative to the bowl's origin once grasped
+        self.carry_z = 0.0  # the grip site's height for the carry
+        self.start_z = 0.0
+        self.waypoints: list[np.ndarray] = []
+        self.done = False
+
+    def _move(self, sim: LiberoSim, target: np.ndarray, grip: float, speed: float) -> np.ndarray:
+        assert self.wrist is not None
+        return pose_command(sim, target, self.wrist, grip, speed)
+
+    def act(self, sim: LiberoSim) -> np.ndarray:
+        s = self.style
+        if self.wrist is None:
+            self.wrist = Rotation.from_quat(sim.eef_quat)
+            self.rim_side = self._free_side(sim)
+            self.start_z = float(sim.eef_pos[2])
+        bowl, plate = sim.pos(BOWL), sim.pos(PLATE)
+        grasp = bowl + np.array([0.0, self.rim_side * RIM, GRASP_Z])
+        self.timer += 1
+        if self.phase == "approach":  # over the grasp at no less than the start's height (the arm clears fixtures)
+            target = np.array([*grasp[:2], max(grasp[2] + s.hover, self.start_z)])
+            narrowing = CLOSE if self.timer <= NARROW_STEPS else HOLD
+            return self._toward(sim, target, narrowing, s.speed, "descend")
+        if self.phase == "descend":
+            return self._toward(sim, grasp, HOLD, 0.7 * s.speed, "grasp")
+        if self.phase == "grasp":
+            if self.timer > GRIP_STEPS:
+                self._next("lift")
+                self.offset = sim.eef_pos - bowl
+                self.carry_z = max(plate[2], bowl[2]) + GRASP_Z + s.carry_height
+            return self._move(sim, sim.eef_pos, CLOSE, s.speed)
+        if self.phase == "lift":
+            target = np.array([*sim.eef_pos[:2], self.carry_z])
+            action = self._toward(sim, target, CLOSE, s.carry_speed, "carry")
+            if self.phase == "carry":
+                self.waypoints = self._carry_path(sim, plate)
+            return action
+        if self.phase == "carry":
+            if self.pausing > 0 or (self.waypoints and self.rng.random() < s.pause_chance):
+                self.pausing = self.pausing - 1 if self.pausing > 0 else s.pause_steps
+                return self._move(sim, sim.eef_pos, CLOSE, s.carry_speed)
+            target = self.waypoints[0]
+            if self._reached(sim, target, 2 * REACHED) or self.timer > PHASE_CAP:
+                self.waypoints.pop(0)
+                self.timer = 0
+                if not self.waypoints:
+                    self._next("lower")
+            return self._move(sim, target, CLOSE, s.carry_speed)
+        if self.phase == "lower":  # servo the bowl itself over the plate: it may have swung in the grasp
+            target = np.array([*(sim.eef_pos[:2] + plate[:2] - bowl[:2]), plate[2] + PLACE_Z])
+            centred = np.linalg.norm(plate[:2] - bowl[:2]) < REACHED
+            if (centred and self._reached(sim, target)) or self.timer > PHASE_CAP:
+                self._next("release")
+            return self._move(sim, target, CLOSE, s.carry_speed)
+        if self.phase == "release":
+            if self.timer > GRIP_STEPS:
+                self._next("retreat")
+            return self._move(sim, sim.eef_pos, OPEN, s.speed)
+        target = np.array([*sim.eef_pos[:2], plate[2] + PLACE_Z + 0.1])
+        self.done = self.done or self._reached(sim, target, 2 * REACHED) or self.timer > PHASE_CAP
+        return self._move(sim, target, OPEN, s.speed)
+
+    def _free_side(self, sim: LiberoSim) -> float:
+        """The style's side of the rim if a rehearsal from this very state grasps and lifts the bowl from
+        there, else the other side: a cabinet, a drawer's wall or a box beside the bowl can block the
+        fingers or the hand on one side. The rehearsal replays the trial's reset, so the episode itself
+        starts from the same state."""
+        if self.rehearsal or self._lifts(sim, self.style.rim_side):
+            return self.style.rim_side
+        return -self.style.rim_side
+
+    def _lifts(self, sim: LiberoSim, side: float) -> bool:
+        trial = LiberoExpert(replace(self.style, rim_side=side, pause_chance=0.0), self.rng, rehearsal=True)
+        lifted = False
+        for _ in range(REHEARSAL_STEPS):
+            sim.step(trial.act(sim))
+            if trial.phase == "carry":
+                lifted = bool(sim.pos(BOWL)[2] > trial.carry_z - GRASP_Z - trial.style.carry_height + LIFTED)
+                break
+        sim.replay_reset()
+        return lifted
+
+    def _carry_path(self, sim: LiberoSim, plate: np.ndarray) -> list[np.ndarray]:
+        """Waypoints of the grip site from here to over the plate, at the carry height."""
+        start = sim.eef_pos.copy()
+        end = np.array([plate[0] + self.offset[0], plate[1] + self.offset[1], start[2]])
+        if self.style.side == 0.0:
+            return [end]
+        along = (end - start)[:2]
+        normal = np.array([-along[1], along[0]]) / max(np.linalg.norm(along), 1e-6)
+        middle = (start + end) / 2 + np.array([*(self.style.side * normal), 0.0])
+        return [middle, end]
+
+    def _reached(self, sim: LiberoSim, target: np.ndarray, within: float = REACHED) -> bool:
+        return bool(np.linalg.norm(target - sim.eef_pos) < within)
+
+    def _toward(self, sim: LiberoSim, target: np.ndarray, grip: float, speed: float, then: str) -> np.ndarray:
+        if self._reached(sim, target) or self.timer > PHASE_CAP:
+            self._next(then)
+        return self._move(sim, target, grip, speed)
+
+    def _next(self, phase: str) -> None:
+        self.phase, self.timer = phase, 0

@@ -1,0 +1,107 @@
+"""A LIBERO-Spatial scene in robosuite 1.5 (MountedPanda, OSC_POSE, 20 Hz) with the deployment-time obstacle,
+a visual-only mocap sphere (no collisions) in geom group 5, which no camera draws, or in group 1 (drawn with
+the scene) when the suite renders it into the policy's images.
+
+LIBERO places its fixtures (cabinet, stove, ...) by sampling at every reset, with unseeded generators; the
+official initial states hold only joint positions and velocities. So a scene is built once per task with
+its samplers seeded, reset once, and every trial after that only loads an initial state: which trial ran
+before never matters.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from typing import Any
+
+import numpy as np
+
+from inspo_bench.tasks.arm.sim import CONTROL_HZ, OBSTACLE_GROUP, ArmSim, limit_blas_threads, quiet_robosuite
+from inspo_bench.tasks.libero_spatial.libero import TaskInfo, libero
+
+RENDERED_GROUP = 1  # robosuite's visual geoms: drawn by every camera
+SETTLE_STEPS = 10  # no-op steps after loading an initial state (its objects start a few cm above their support)
+PLACEMENT_SEED = 0
+BOWL, OTHER_BOWL, PLATE = "akita_black_bowl_1", "akita_black_bowl_2", "plate_1"  # the same in all 10 tasks
+
+
+def make_env(task: TaskInfo, obstacle_radius: float, rendered: bool) -> Any:
+    """The task's robosuite environment (LIBERO's problem class) with the obstacle sphere appended."""
+    import xml.etree.ElementTree as ET
+
+    libero()
+    limit_blas_threads()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        from libero.libero.envs import bddl_base_domain
+        from libero.libero.envs.bddl_utils import get_problem_info
+        from robosuite import load_composite_controller_config
+
+        base = bddl_base_domain.TASK_MAPPING[get_problem_info(str(task.bddl))["problem_name"]]
+        config = load_composite_controller_config(controller=None, robot="Panda")
+    quiet_robosuite()
+    for part in config.get("body_parts", {}).values():
+        part["type"] = "OSC_POSE"
+    group = RENDERED_GROUP if rendered else OBSTACLE_GROUP
+
+    def _load_model(self: Any) -> None:
+        base._load_model(self)
+        body = ET.SubElement(self.model.worldbody, "body", name="obstacle", mocap="true", pos="0 0 -1")
+        ET.SubElement(body, "geom", name="obstacle_geom", type="sphere", size=str(obstacle_radius),
+                      contype="0", conaffinity="0", group=str(group), rgba="0.9 0.15 0.15 1")
+
+    # The problem class checks its own name against the problem file's, so the subclass keeps it.
+    with_obstacle = type(base.__name__, (base,), {"_load_model": _load_model})
+    with contextlib.redirect_stdout(io.StringIO()):
+        return with_obstacle(
+            str(task.bddl), robots=["Panda"], controller_configs=config, has_renderer=False,
+            has_offscreen_renderer=False, use_camera_obs=False, camera_names=[], control_freq=CONTROL_HZ,
+            horizon=100_000, ignore_done=True, hard_reset=False, initialization_noise=None)
+
+
+def seed_placements(env: Any, seed: int) -> None:
+    """Give every placement sampler of the scene its own seeded generator (LIBERO leaves them unseeded)."""
+    for i, initializer in enumerate((env.placement_initializer, env.conditional_placement_initializer,
+                                     env.conditional_placement_on_objects_initializer)):
+        for j, sampler in enumerate(getattr(initializer, "samplers", {}).values()):
+            sampler.rng = np.random.default_rng([seed, i, j])
+
+
+class LiberoSim(ArmSim):
+    """One LIBERO-Spatial task: load an official initial state, step, read the eef, bowls and plate."""
+
+    def __init__(self, task: TaskInfo, obstacle_radius: float, rendered: bool) -> None:
+        self.task = task
+        env = make_env(task, obstacle_radius, rendered)
+        seed_placements(env, PLACEMENT_SEED)
+        super().__init__(env)
+        self.bodies = {name: env.obj_body_id[name] for name in (BOWL, OTHER_BOWL, PLATE)}
+        self.init_states = task.init_states()
+        self._trial = (0, np.zeros(3))
+
+    def reset(self, init: int, obstacle_pos: np.ndarray) -> None:
+        """A fresh trial from the task's official initial state `init`, settled with the gripper open."""
+        self._initial_state = self.init_states[init]
+        self._trial = (init, np.array(obstacle_pos, dtype=np.float64))
+        self._forget_previous_episode()
+        self.move_obstacle(obstacle_pos)
+        self.env.sim.forward()
+        self.refresh_observation()
+        for _ in range(SETTLE_STEPS):
+            self.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+
+    def replay_reset(self) -> None:
+        """The last reset again, to the same state (an expert's rehearsal undone)."""
+        self.reset(*self._trial)
+
+    def pos(self, name: str) -> np.ndarray:
+        """A bowl's or the plate's position (its root body)."""
+        return self.body_pos(self.bodies[name])
+
+    def grasped(self) -> bool:
+        return self.grasping(self.env.objects_dict[BOWL])
+
+    def observation(self) -> np.ndarray:
+        """Proprioception and the scene's object state (robosuite's `object-state`): privileged, for experts."""
+        o = self.obs
+        return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"],
+                               o["object-state"]]).astype(np.float32)

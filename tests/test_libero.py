@@ -1,0 +1,88 @@
+"""LIBERO-Spatial from the [libero] extra: the real tasks offline, the obstacle's geom groups, the expert.
+
+Without the extra these tests skip with the line that says how to install it; with INSPO_REQUIRE_LIBERO=1
+(as `.ci/run` sets once the extra is installed) they fail instead.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from inspo_bench.errors import UserError
+from inspo_bench.tasks.libero_spatial import libero as libero_env
+
+REQUIRED = os.environ.get("INSPO_REQUIRE_LIBERO") == "1"
+if not libero_env.available():
+    if REQUIRED:
+        raise RuntimeError(f"INSPO_REQUIRE_LIBERO=1 but {libero_env.INSTALL_HINT}")
+    pytest.skip(libero_env.INSTALL_HINT, allow_module_level=True)
+
+AWAY = np.array([0.0, 0.0, -1.0])  # the obstacle out of every view
+
+
+@pytest.fixture(scope="module", autouse=True)
+def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("libero")
+    os.environ.setdefault("INSPO_LIBERO_CONFIG", str(folder))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def tasks(config: Path) -> tuple[libero_env.TaskInfo, ...]:
+    return libero_env.spatial_tasks()
+
+
+def test_the_ten_spatial_tasks_load_offline_with_their_instructions_and_init_states(tasks) -> None:
+    assert len(tasks) == 10 and [t.index for t in tasks] == list(range(10))
+    assert tasks[0].instruction == "pick up the black bowl between the plate and the ramekin and place it on the plate"
+    assert all(t.instruction.startswith("pick up the black bowl") and t.bddl.is_file() for t in tasks)
+    states = tasks[4].init_states()
+    assert states.shape == (50, 92) and np.isfinite(states).all()
+    assert (Path(os.environ["LIBERO_CONFIG_PATH"]) / "config.yaml").is_file()
+
+
+def test_without_the_extra_a_libero_command_is_one_line_saying_how_to_install(monkeypatch) -> None:
+    monkeypatch.setattr(libero_env, "available", lambda: False)
+    libero_env.libero.cache_clear()
+    try:
+        with pytest.raises(UserError, match=r"\[libero\] extra: make install-libero"):
+            libero_env.libero()
+    finally:
+        monkeypatch.undo()
+        libero_env.libero.cache_clear()
+
+
+def test_the_obstacle_is_drawn_only_when_rendered_and_never_changes_the_physics(tasks) -> None:
+    from inspo_bench.tasks.libero_spatial.cameras import CAMERAS, LiberoCameras
+    from inspo_bench.tasks.libero_spatial.sim import BOWL, LiberoSim
+
+    task = tasks[0]
+    sims = {rendered: LiberoSim(task, 0.05, rendered) for rendered in (False, True)}
+    for sim in sims.values():
+        sim.reset(0, AWAY)
+        for _ in range(15):  # the same actions through the sphere's place: identical states
+            sim.step(np.array([0.4, 0.3, -0.2, 0.0, 0.0, 0.0, -1.0]))
+    assert np.array_equal(sims[False].get_state(), sims[True].get_state())
+    state = sims[False].get_state()
+    in_view = sims[False].pos(BOWL) + np.array([0.0, 0.0, 0.12])
+    for rendered in (False, True):
+        cameras = LiberoCameras(task, 0.05, rendered)
+        seen, unseen = cameras.observe(state, in_view), cameras.observe(state, AWAY)
+        assert seen["instruction"] == task.instruction and seen["agentview_image"].shape == (128, 128, 3)
+        changed = [int((seen[f"{c}_image"] != unseen[f"{c}_image"]).any(-1).sum()) for c in CAMERAS]
+        assert (min(changed) > 50) if rendered else (max(changed) == 0), (rendered, changed)
+
+
+def test_the_scripted_expert_puts_the_bowl_on_the_plate(tasks) -> None:
+    from inspo_bench.tasks.libero_spatial.expert import LiberoExpert, Style, run_expert
+    from inspo_bench.tasks.libero_spatial.sim import LiberoSim
+
+    sim = LiberoSim(tasks[0], 0.05, False)
+    sim.reset(0, AWAY)
+    rng = np.random.default_rng(1)
+    episode = run_expert(sim, LiberoExpert(Style.sample(rng), rng), 220)
+    assert episode["success"] and episode["state"].shape[1] == 92
