@@ -62,6 +62,8 @@ def test_the_obstacle_is_drawn_only_when_rendered_and_never_changes_the_physics(
 
     task = tasks[0]
     sims = {rendered: LiberoSim(task, 0.05, rendered) for rendered in (False, True)}
+    # LIBERO samples its fixtures' places: seeded, every world of a task has them in the same place
+    assert np.array_equal(sims[False].env.sim.model.body_pos, sims[True].env.sim.model.body_pos)
     for sim in sims.values():
         sim.reset(0, AWAY)
         for _ in range(15):  # the same actions through the sphere's place: identical states

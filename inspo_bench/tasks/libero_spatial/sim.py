@@ -2,16 +2,17 @@
 a visual-only mocap sphere (no collisions) in geom group 5, which no camera draws, or in group 1 (drawn with
 the scene) when the suite renders it into the policy's images.
 
-LIBERO places its fixtures (cabinet, stove, ...) by sampling at every reset, with unseeded generators; the
-official initial states hold only joint positions and velocities. So a scene is built once per task with
-its samplers seeded, reset once, and every trial after that only loads an initial state: which trial ran
-before never matters.
+LIBERO places its fixtures (cabinet, stove, ...) by sampling numpy's global generator at every reset; the
+official initial states hold only joint positions and velocities. So a scene is built once per task and
+reset once with that generator seeded, and every trial after that only loads an initial state: the
+fixtures stand in the same place in every process, and which trial ran before never matters.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -58,12 +59,16 @@ def make_env(task: TaskInfo, obstacle_radius: float, rendered: bool) -> Any:
             horizon=100_000, ignore_done=True, hard_reset=False, initialization_noise=None)
 
 
-def seed_placements(env: Any, seed: int) -> None:
-    """Give every placement sampler of the scene its own seeded generator (LIBERO leaves them unseeded)."""
-    for i, initializer in enumerate((env.placement_initializer, env.conditional_placement_initializer,
-                                     env.conditional_placement_on_objects_initializer)):
-        for j, sampler in enumerate(getattr(initializer, "samplers", {}).values()):
-            sampler.rng = np.random.default_rng([seed, i, j])
+@contextlib.contextmanager
+def seeded_placements(seed: int) -> Iterator[None]:
+    """LIBERO's placement samplers draw from numpy's global generator: seed it for the reset that places
+    the fixtures, then give the caller's generator back its state."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
 
 
 class LiberoSim(ArmSim):
@@ -71,10 +76,9 @@ class LiberoSim(ArmSim):
 
     def __init__(self, task: TaskInfo, obstacle_radius: float, rendered: bool) -> None:
         self.task = task
-        env = make_env(task, obstacle_radius, rendered)
-        seed_placements(env, PLACEMENT_SEED)
-        super().__init__(env)
-        self.bodies = {name: env.obj_body_id[name] for name in (BOWL, OTHER_BOWL, PLATE)}
+        with seeded_placements(PLACEMENT_SEED):
+            super().__init__(make_env(task, obstacle_radius, rendered))
+        self.bodies = {name: self.env.obj_body_id[name] for name in (BOWL, OTHER_BOWL, PLATE)}
         self.init_states = task.init_states()
         self._trial = (0, np.zeros(3))
 
