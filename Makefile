@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: policies-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -152,6 +152,16 @@ policies-pusht-image: install
 	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 45 --lr 2e-4 \
 	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --init $(STAGE1)/pusht_image_diffusion2.pt \
 	  > results/train_pusht_image_diffusion3.log 2>&1
+
+# Retrain the shipped Can image policies (about 3.2 h here): the Drifting policy end to end (125 minutes),
+# then the Diffusion policy on its frozen encoders (features computed once, 60 minutes).
+policies-can-image: install
+	$(BENCH) render-demos --suite can_image --workers 2
+	OMP_NUM_THREADS=1 $(BENCH) train --task can --obs image --policy drifting --minutes 125 --eval-every 1500 \
+	  --eval-episodes 3 --final-episodes 10 > results/train_can_image_drifting.log 2>&1
+	OMP_NUM_THREADS=1 $(BENCH) train --task can --obs image --policy diffusion --batch 256 --minutes 60 \
+	  --eval-every 3000 --eval-episodes 2 --final-episodes 6 --init-encoders inspo_bench/checkpoints/can_image_drifting.pt \
+	  --freeze-encoders > results/train_can_image_diffusion.log 2>&1
 
 # The Image column group of Table I: every method and setting on the 50 Push-T scenes through the image
 # policies; `table --suite pusht` then shows State | Image side by side.
