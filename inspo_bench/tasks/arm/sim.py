@@ -34,10 +34,18 @@ def limit_blas_threads() -> None:
     threadpool_limits(1)
 
 
+def add_obstacle(worldbody: Any, radius: float, group: int = OBSTACLE_GROUP, rgba: str = "1 0.2 0.2 0.5") -> None:
+    """Append the obstacle: a mocap sphere (no joint, so stored states still load) with collisions off."""
+    import xml.etree.ElementTree as ET
+
+    body = ET.SubElement(worldbody, "body", name="obstacle", mocap="true", pos="0 0 -1")
+    ET.SubElement(body, "geom", name="obstacle_geom", type="sphere", size=str(radius), contype="0",
+                  conaffinity="0", group=str(group), rgba=rgba)
+
+
 def make_env(env_class: str, obstacle_radius: float = 0.05, **options: Any) -> Any:
     """robosuite's `env_class` (a name in robosuite.environments.manipulation) with the obstacle sphere added."""
     import importlib
-    import xml.etree.ElementTree as ET
 
     os.environ.setdefault("MUJOCO_GL", "egl")  # only matters if a camera is ever asked for
     limit_blas_threads()
@@ -51,9 +59,7 @@ def make_env(env_class: str, obstacle_radius: float = 0.05, **options: Any) -> A
     class WithObstacle(base):  # type: ignore[misc, valid-type]
         def _load_model(self) -> None:
             super()._load_model()
-            body = ET.SubElement(self.model.worldbody, "body", name="obstacle", mocap="true", pos="0 0 -1")
-            ET.SubElement(body, "geom", name="obstacle_geom", type="sphere", size=str(obstacle_radius),
-                          contype="0", conaffinity="0", group=str(OBSTACLE_GROUP), rgba="1 0.2 0.2 0.5")
+            add_obstacle(self.model.worldbody, obstacle_radius)
 
     return WithObstacle(
         robots="Panda", controller_configs=load_composite_controller_config(controller="BASIC"),

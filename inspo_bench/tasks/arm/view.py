@@ -54,6 +54,28 @@ def scene_option(shown: dict[int, int] | None = None) -> Any:
     return option
 
 
+FAST_OFF = ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX")  # policy cameras: the software renderer's cost
+
+
+def policy_renderers(model: Any) -> OffscreenRenderers:
+    """Renderers for a policy's cameras, multisampling off (with FAST_OFF, what Mesa's software renderer costs
+    least for: docs/tasks/can.md)."""
+    model.vis.quality.offsamples = 0
+    return OffscreenRenderers(model)
+
+
+def policy_frame(renderers: OffscreenRenderers, data: Any, camera: str, size: int,
+                 groups: dict[int, int] | None = None) -> np.ndarray:
+    """One policy camera's frame of `data` (size x size RGB), shadows, reflections and skybox off."""
+    import mujoco
+
+    renderer = renderers.get(size)
+    renderer.update_scene(data, camera=camera, scene_option=scene_option(groups))
+    for flag in FAST_OFF:
+        renderer.scene.flags[getattr(mujoco.mjtRndFlag, flag)] = 0
+    return renderer.render().copy()
+
+
 class ArmView:
     """The people's camera, one renderer per size, reused for every frame."""
 

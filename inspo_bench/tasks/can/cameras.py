@@ -18,7 +18,7 @@ import os
 import numpy as np
 
 from inspo_bench.features import Feature, Observation
-from inspo_bench.tasks.arm.view import OffscreenRenderers, scene_option
+from inspo_bench.tasks.arm.view import policy_frame, policy_renderers
 from inspo_bench.tasks.can.sim import CanSim
 
 CAMERAS = ("agentview", "robot0_eye_in_hand")
@@ -26,7 +26,6 @@ SIZE = 84
 PROPRIO = (("robot0_eef_pos", 3), ("robot0_eef_quat", 4), ("robot0_gripper_qpos", 2))
 FEATURES = (*(Feature(f"{camera}_image", "image", (SIZE, SIZE, 3)) for camera in CAMERAS),
             *(Feature(name, "state", (dim,)) for name, dim in PROPRIO))
-OFF_FLAGS = ("mjRND_SHADOW", "mjRND_REFLECTION", "mjRND_SKYBOX")
 
 
 class CanCameras:
@@ -35,9 +34,7 @@ class CanCameras:
     def __init__(self) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         self.sim = CanSim()
-        model = self.sim.env.sim.model._model
-        model.vis.quality.offsamples = 0
-        self.renderers = OffscreenRenderers(model)
+        self.renderers = policy_renderers(self.sim.env.sim.model._model)
 
     def observe(self, state: np.ndarray) -> Observation:
         """The observation of `state` (a flattened MuJoCo state; the obstacle's mocap pose is not part of it)."""
@@ -47,10 +44,4 @@ class CanCameras:
                 **{name: np.asarray(self.sim.obs[name], dtype=np.float32) for name, _ in PROPRIO}}
 
     def render(self, camera: str, groups: dict[int, int] | None = None) -> np.ndarray:
-        import mujoco
-
-        renderer = self.renderers.get(SIZE)
-        renderer.update_scene(self.sim.env.sim.data._data, camera=camera, scene_option=scene_option(groups))
-        for flag in OFF_FLAGS:
-            renderer.scene.flags[getattr(mujoco.mjtRndFlag, flag)] = 0
-        return renderer.render().copy()
+        return policy_frame(self.renderers, self.sim.env.sim.data._data, camera, SIZE, groups)

@@ -13,8 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from inspo_bench.features import Feature, Observation
-from inspo_bench.tasks.arm.view import OffscreenRenderers, scene_option
-from inspo_bench.tasks.can.cameras import OFF_FLAGS
+from inspo_bench.tasks.arm.view import policy_frame, policy_renderers
 from inspo_bench.tasks.libero_spatial.libero import TaskInfo
 from inspo_bench.tasks.libero_spatial.sim import LiberoSim
 
@@ -31,9 +30,7 @@ class LiberoCameras:
     def __init__(self, task: TaskInfo, obstacle_radius: float, rendered: bool) -> None:
         self.task = task
         self.sim = LiberoSim(task, obstacle_radius, rendered)
-        model = self.sim.env.sim.model._model
-        model.vis.quality.offsamples = 0
-        self.renderers = OffscreenRenderers(model)
+        self.renderers = policy_renderers(self.sim.env.sim.model._model)
 
     def observe(self, state: np.ndarray, obstacle_pos: np.ndarray) -> Observation:
         """The observation of `state` (a flattened MuJoCo state) with the obstacle at `obstacle_pos` (its
@@ -46,10 +43,4 @@ class LiberoCameras:
                 "instruction": self.task.instruction}
 
     def render(self, camera: str, groups: dict[int, int] | None = None) -> np.ndarray:
-        import mujoco
-
-        renderer = self.renderers.get(SIZE)
-        renderer.update_scene(self.sim.env.sim.data._data, camera=camera, scene_option=scene_option(groups))
-        for flag in OFF_FLAGS:
-            renderer.scene.flags[getattr(mujoco.mjtRndFlag, flag)] = 0
-        return renderer.render().copy()
+        return policy_frame(self.renderers, self.sim.env.sim.data._data, camera, SIZE, groups)

@@ -64,6 +64,7 @@ class LiberoExpert:
         self.rim_side = style.rim_side
         self.wrist: Rotation | None = None
         self.offset = np.zeros(3)  # the grip site relative to the bowl's origin once grasped
+        self.lift_base = 0.0  # the higher of the bowl's and the plate's heights when grasped
         self.carry_z = 0.0  # the grip site's height for the carry
         self.start_z = 0.0
         self.waypoints: list[np.ndarray] = []
@@ -92,7 +93,8 @@ class LiberoExpert:
             if self.timer > GRIP_STEPS:
                 self._next("lift")
                 self.offset = sim.eef_pos - bowl
-                self.carry_z = max(plate[2], bowl[2]) + GRASP_Z + s.carry_height
+                self.lift_base = max(plate[2], bowl[2])
+                self.carry_z = self.lift_base + GRASP_Z + s.carry_height
             return self._move(sim, sim.eef_pos, CLOSE, s.speed)
         if self.phase == "lift":
             target = np.array([*sim.eef_pos[:2], self.carry_z])
@@ -140,7 +142,7 @@ class LiberoExpert:
         for _ in range(REHEARSAL_STEPS):
             sim.step(trial.act(sim))
             if trial.phase == "carry":
-                lifted = bool(sim.pos(BOWL)[2] > trial.carry_z - GRASP_Z - trial.style.carry_height + LIFTED)
+                lifted = bool(sim.pos(BOWL)[2] > trial.lift_base + LIFTED)
                 break
         sim.replay_reset()
         return lifted

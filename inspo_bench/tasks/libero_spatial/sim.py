@@ -17,7 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from inspo_bench.tasks.arm.sim import CONTROL_HZ, OBSTACLE_GROUP, ArmSim, limit_blas_threads, quiet_robosuite
+from inspo_bench.tasks.arm.sim import (
+    CONTROL_HZ,
+    OBSTACLE_GROUP,
+    ArmSim,
+    add_obstacle,
+    limit_blas_threads,
+    quiet_robosuite,
+)
 from inspo_bench.tasks.libero_spatial.libero import TaskInfo, libero
 
 RENDERED_GROUP = 1  # robosuite's visual geoms: drawn by every camera
@@ -28,8 +35,6 @@ BOWL, OTHER_BOWL, PLATE = "akita_black_bowl_1", "akita_black_bowl_2", "plate_1" 
 
 def make_env(task: TaskInfo, obstacle_radius: float, rendered: bool) -> Any:
     """The task's robosuite environment (LIBERO's problem class) with the obstacle sphere appended."""
-    import xml.etree.ElementTree as ET
-
     libero()
     limit_blas_threads()
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
@@ -46,9 +51,7 @@ def make_env(task: TaskInfo, obstacle_radius: float, rendered: bool) -> Any:
 
     def _load_model(self: Any) -> None:
         base._load_model(self)
-        body = ET.SubElement(self.model.worldbody, "body", name="obstacle", mocap="true", pos="0 0 -1")
-        ET.SubElement(body, "geom", name="obstacle_geom", type="sphere", size=str(obstacle_radius),
-                      contype="0", conaffinity="0", group=str(group), rgba="0.9 0.15 0.15 1")
+        add_obstacle(self.model.worldbody, obstacle_radius, group, rgba="0.9 0.15 0.15 1")  # opaque where drawn
 
     # The problem class checks its own name against the problem file's, so the subclass keeps it.
     with_obstacle = type(base.__name__, (base,), {"_load_model": _load_model})
@@ -103,9 +106,3 @@ class LiberoSim(ArmSim):
 
     def grasped(self) -> bool:
         return self.grasping(self.env.objects_dict[BOWL])
-
-    def observation(self) -> np.ndarray:
-        """Proprioception and the scene's object state (robosuite's `object-state`): privileged, for experts."""
-        o = self.obs
-        return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"],
-                               o["object-state"]]).astype(np.float32)
