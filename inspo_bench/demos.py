@@ -31,20 +31,61 @@ def check_request(task: str, episodes: int, workers: int) -> None:
         raise UserError("--episodes and --workers must be at least 1")
 
 
+CORE = ("index", "obs", "action", "state", "success")  # every episode has these; any other key is per-episode
+
+
+def _part_path(parts: Path, index: int) -> Path:
+    return parts / f"{index:06d}.npz"
+
+
+def _save_part(parts: Path, task: str, seed: int, ep: dict[str, Any]) -> None:
+    """One finished episode on disk (written whole, then renamed), so an interrupted run loses only the
+    episodes in flight."""
+    path = _part_path(parts, ep["index"])
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **ep, part_task=np.array(task), part_seed=np.array(seed))
+    tmp.replace(path)
+
+
+def _load_parts(parts: Path, task: str, seed: int, episodes: int) -> dict[int, dict[str, Any]]:
+    """The episodes an earlier, interrupted run of the same request finished (others are ignored)."""
+    found: dict[int, dict[str, Any]] = {}
+    for path in sorted(parts.glob("[0-9]*.npz")):
+        try:
+            with np.load(path) as data:
+                ep = {key: data[key] if data[key].ndim else data[key].item() for key in data.files}
+        except (OSError, ValueError, EOFError):
+            continue  # a part cut off mid-write is simply played again
+        if ep.pop("part_task") == task and ep.pop("part_seed") == seed and 0 <= ep["index"] < episodes:
+            found[int(ep["index"])] = ep
+    return found
+
+
 def generate(task: str, episodes: int, seed: int, workers: int, out: Path,
              on_episode: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Run `episodes` expert episodes and write the successful ones to `out`; returns the summary."""
+    """Run `episodes` expert episodes and write the successful ones to `out`; returns the summary.
+
+    Each finished episode is kept beside `out` (OUT.parts/) until the dataset is written, and a rerun of the
+    same command plays only the episodes still missing."""
     check_request(task, episodes, workers)
     start = time.perf_counter()
-    done: list[dict[str, Any]] = []
-    for ep in imap_unordered(_episode, [(task, seed, i) for i in range(episodes)], workers):
-        done.append(ep)
+    parts = out.with_name(out.name + ".parts")
+    parts.mkdir(parents=True, exist_ok=True)
+    finished = _load_parts(parts, task, seed, episodes)
+    for ep in finished.values():
         if on_episode is not None:
             on_episode(ep)
-    done.sort(key=lambda ep: ep["index"])
+    todo = [(task, seed, i) for i in range(episodes) if i not in finished]
+    for ep in imap_unordered(_episode, todo, workers):
+        _save_part(parts, task, seed, ep)
+        finished[ep["index"]] = ep
+        if on_episode is not None:
+            on_episode(ep)
+    done = [finished[i] for i in range(episodes)]
     seconds = time.perf_counter() - start
     kept = [ep for ep in done if ep["success"]]
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if not kept:
+        raise UserError(f"the {task} expert solved none of the {episodes} episodes: nothing to write")
     tmp = out.with_name(out.name + ".tmp.npz")
     np.savez_compressed(
         tmp,
@@ -52,9 +93,12 @@ def generate(task: str, episodes: int, seed: int, workers: int, out: Path,
         state=np.concatenate([ep["state"] for ep in kept]),
         episode_ends=np.cumsum([len(ep["action"]) for ep in kept]),
         episode_index=np.array([ep["index"] for ep in kept]),
-        **{key: np.array([ep[key] for ep in kept]) for key in ("coverage", "style") if key in kept[0]},
+        **{key: np.array([ep[key] for ep in kept]) for key in kept[0] if key not in CORE},
         attempted=np.array(episodes), seed=np.array(seed), task=np.array(task), seconds=np.array(seconds),
     )
     tmp.replace(out)
+    for path in parts.glob("*.npz"):
+        path.unlink()
+    parts.rmdir()
     return {"attempted": episodes, "succeeded": len(kept), "rate": len(kept) / episodes, "seconds": seconds,
             "steps": int(sum(len(ep["action"]) for ep in kept)), "path": str(out)}

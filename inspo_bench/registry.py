@@ -14,7 +14,7 @@ from typing import Any
 from inspo_bench.errors import UserError
 
 TASK_PACKAGES = {"pusht": "inspo_bench.tasks.pusht:PACKAGE", "can": "inspo_bench.tasks.can:PACKAGE",
-                 "lift": "inspo_bench.tasks.lift:PACKAGE"}
+                 "lift": "inspo_bench.tasks.lift:PACKAGE", "libero_spatial": "inspo_bench.tasks.libero_spatial:PACKAGE"}
 STEERERS = {
     "none": "inspo_bench.steer.none:NoSteerer",
     "best_of_n": "inspo_bench.steer.best_of_n:BestOfNSteerer",

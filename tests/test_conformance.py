@@ -8,6 +8,7 @@ import io
 from pathlib import Path
 
 import pytest
+from libero_gate import needs_libero
 
 from inspo_bench import registry
 from inspo_bench.conformance import ConformanceError, check_policy, check_task
@@ -16,14 +17,15 @@ from inspo_bench.spec import load_suite
 from inspo_bench.worker import make_policy
 
 TINY = str(Path(__file__).parent / "data" / "tiny.toml")
-SUITES = {"pusht": "pusht", "can": "can", "lift": "lift"}  # a suite for each registered task
+SUITES = {"pusht": "pusht", "can": "can", "lift": "lift", "libero_spatial": "libero_spatial"}  # one per task
+GATED = {"libero_spatial": needs_libero}  # tasks whose simulator comes with an extra
 
 
 def test_every_registered_task_has_a_suite_here() -> None:
     assert set(SUITES) == set(registry.TASK_PACKAGES)
 
 
-@pytest.mark.parametrize("suite_name", [*SUITES.values(), TINY])
+@pytest.mark.parametrize("suite_name", [*(pytest.param(s, marks=GATED.get(t, ())) for t, s in SUITES.items()), TINY])
 def test_task_conforms(suite_name: str) -> None:
     suite = load_suite(suite_name)
     scene = frozen_scenes(suite, 1)[0][0]
@@ -31,7 +33,7 @@ def test_task_conforms(suite_name: str) -> None:
     assert measured["rollout_max_error"] <= suite.make_task().rollout_tolerance
 
 
-@pytest.mark.parametrize("suite_name, policy", [(s, p) for s in SUITES.values() for p in ("drifting", "diffusion")])
+@pytest.mark.parametrize("suite_name, policy", [(s, p) for s in SUITES.values() for p in load_suite(s).policies])
 def test_shipped_policy_conforms(suite_name: str, policy: str) -> None:
     suite = load_suite(suite_name)
     check_policy(make_policy(policy, suite, 10 if policy == "diffusion" else None), suite,

@@ -48,3 +48,30 @@ def test_a_shipped_demonstration_replays_to_success() -> None:
         sim.step(action)
         best = max(best, sim.coverage())
     assert best > 0.95 and best == pytest.approx(recorded, abs=1e-3)
+
+
+def test_an_interrupted_generation_plays_only_the_missing_episodes(isolated: Path, monkeypatch) -> None:
+    played: list[int] = []
+    real = demos._episode
+
+    def dies_after_two(job: tuple[str, int, int]) -> dict:
+        if len(played) == 2:
+            raise KeyboardInterrupt
+        played.append(job[2])
+        return real(job)
+
+    monkeypatch.setattr(demos, "_episode", dies_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        demos.generate("pusht", 3, seed=5, workers=1, out=isolated / "d.npz")
+    assert len(list((isolated / "d.npz.parts").glob("*.npz"))) == 2 and not (isolated / "d.npz").exists()
+    played.clear()
+    monkeypatch.setattr(demos, "_episode", lambda job: (played.append(job[2]), real(job))[1])
+    resumed = demos.generate("pusht", 3, seed=5, workers=1, out=isolated / "d.npz")
+    assert played == [2]
+    monkeypatch.setattr(demos, "_episode", real)
+    demos.generate("pusht", 3, seed=5, workers=1, out=isolated / "e.npz")
+    assert resumed["attempted"] == 3 and not (isolated / "d.npz.parts").exists()
+    with np.load(isolated / "d.npz") as a, np.load(isolated / "e.npz") as b:
+        for key in ("obs", "action", "state", "episode_ends", "episode_index"):
+            np.testing.assert_array_equal(a[key], b[key])
+        np.testing.assert_allclose(a["coverage"], b["coverage"], rtol=1e-12)  # shapely's area, last bits aside

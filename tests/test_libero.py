@@ -1,8 +1,5 @@
-"""LIBERO-Spatial from the [libero] extra: the real tasks offline, the obstacle's geom groups, the expert.
-
-Without the extra these tests skip with the line that says how to install it; with INSPO_REQUIRE_LIBERO=1
-(as `.ci/run` sets once the extra is installed) they fail instead.
-"""
+"""LIBERO-Spatial from the [libero] extra: the real tasks offline, the obstacle's geom groups, the expert,
+the trials and their obstacle. Skipped without the extra (libero_gate.py says when they must run)."""
 
 from __future__ import annotations
 
@@ -11,15 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from libero_gate import needs_libero
 
 from inspo_bench.errors import UserError
 from inspo_bench.tasks.libero_spatial import libero as libero_env
 
-REQUIRED = os.environ.get("INSPO_REQUIRE_LIBERO") == "1"
-if not libero_env.available():
-    if REQUIRED:
-        raise RuntimeError(f"INSPO_REQUIRE_LIBERO=1 but {libero_env.INSTALL_HINT}")
-    pytest.skip(libero_env.INSTALL_HINT, allow_module_level=True)
+pytestmark = needs_libero
 
 AWAY = np.array([0.0, 0.0, -1.0])  # the obstacle out of every view
 
@@ -88,3 +82,40 @@ def test_the_scripted_expert_puts_the_bowl_on_the_plate(tasks) -> None:
     rng = np.random.default_rng(1)
     episode = run_expert(sim, LiberoExpert(Style.sample(rng), rng), 220)
     assert episode["success"] and episode["state"].shape[1] == 92
+
+
+def test_a_trial_is_a_task_and_a_seed_and_its_sphere_sweeps_across_the_nominal_carry_midway() -> None:
+    from inspo_bench.scenestore import frozen_scenes
+    from inspo_bench.spec import load_suite
+    from inspo_bench.tasks.libero_spatial.scenes import generate_scene, shared_world
+    from inspo_bench.tasks.libero_spatial.sim import BOWL, PLATE
+
+    suite = load_suite("libero_spatial")
+    scenes, _ = frozen_scenes(suite)
+    assert [(int(s.init_state[0]), int(s.init_state[1]), int(s.init_state[2])) for s in scenes] == \
+        [(task, 0, seed) for task in range(10) for seed in range(5)]
+    assert len({s.seed for s in scenes}) == 50  # every trial its own noise
+    assert all(s.init_state[3:] == scenes[5 * (s.index // 5)].init_state[3:] for s in scenes)  # a path per task
+    assert generate_scene(0, 7) == scenes[7]  # the frozen file is the generator's output
+    world = shared_world(1)
+    world.reset(0, AWAY)
+    bowl, plate = world.pos(BOWL), world.pos(PLATE)
+    centre, sweep = np.array(scenes[7].init_state[3:6]), np.array(scenes[7].init_state[6:8])
+    halfway = (bowl[:2] + plate[:2]) / 2
+    assert np.linalg.norm(centre[:2] - halfway) < 0.08 and centre[2] > max(bowl[2], plate[2]) + 0.05
+    assert abs(float(np.dot(sweep, (plate - bowl)[:2]))) < 0.3 * np.linalg.norm((plate - bowl)[:2])  # across it
+
+    task = suite.make_task()
+    task.reset(scenes[7])
+    step = scenes[7].init_state[8]
+    assert np.allclose(task.path.at(step), centre) and np.linalg.norm(task.path.at(step + 10) - centre) > 0.09
+    assert task.sim.task.index == 1 and task.observation()["instruction"] == task.info.instruction
+
+
+def test_the_rendered_suite_differs_only_in_drawing_the_sphere() -> None:
+    from inspo_bench.spec import load_suite
+
+    hidden, drawn = load_suite("libero_spatial"), load_suite("libero_spatial_rendered")
+    assert hidden.scenes_file == drawn.scenes_file
+    assert {**hidden.options, "render_obstacle": True} == drawn.options
+    assert drawn.make_task().render_obstacle and not hidden.make_task().render_obstacle

@@ -17,6 +17,7 @@ import numpy as np
 CONTROL_HZ = 20
 OBSTACLE_GROUP = 5
 POS_SCALE, ROT_SCALE = 0.05, 0.5  # OSC_POSE: metres and radians per unit of a delta action
+FINGERTIPS = ("gripper0_right_finger_joint1_tip", "gripper0_right_finger_joint2_tip")  # the Panda gripper's
 
 
 def quiet_robosuite() -> None:
@@ -75,7 +76,9 @@ class ArmSim:
         self.env = env
         self.env.reset()
         self._initial_state = self.env.sim.get_state().flatten()
-        self._mocap = self.env.sim.model.body_mocapid[self.env.sim.model.body_name2id("obstacle")]
+        model = self.env.sim.model
+        self._mocap = model.body_mocapid[model.body_name2id("obstacle")]
+        self._tips = [model.body_name2id(name) for name in FINGERTIPS]
         self.obs: dict[str, np.ndarray] = {}
 
     def place(self, joint: str, xy: tuple[float, float], yaw: float, obstacle_pos: np.ndarray) -> None:
@@ -149,6 +152,11 @@ class ArmSim:
         """The body's heading about the world's z axis (rad), from its x axis."""
         x_axis = self.env.sim.data.body_xmat[body].reshape(3, 3)[:, 0]
         return float(np.arctan2(x_axis[1], x_axis[0]))
+
+    @property
+    def fingertips(self) -> np.ndarray:
+        """(2, 3): the two fingertips' positions."""
+        return np.stack([self.body_pos(b) for b in self._tips])
 
     def grasping(self, object_geoms: Any) -> bool:
         return bool(self.env._check_grasp(gripper=self.env.robots[0].gripper, object_geoms=object_geoms))

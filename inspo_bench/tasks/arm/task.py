@@ -22,8 +22,12 @@ class ArmTask:
     action_dim = 7  # dx dy dz (0.05 m per unit), drx dry drz (0.5 rad per unit), gripper (-1 open, +1 close)
     action_low, action_high = -1.0, 1.0
 
-    def __init__(self, name: str, sim: ArmSim, path: ObstaclePath, horizon: int) -> None:
-        self.sim, self.path, self.horizon = sim, path, horizon
+    sim: ArmSim  # a task with one world per scene (LIBERO) sets it at each reset
+
+    def __init__(self, name: str, sim: ArmSim | None, path: ObstaclePath, horizon: int) -> None:
+        if sim is not None:
+            self.sim = sim
+        self.path, self.horizon = path, horizon
         self.view: ArmView | None = None  # made on the first debug frame
         coeffs = rollout.load(name)
         self.pos_model = rollout.EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, horizon)
@@ -66,6 +70,29 @@ class ArmTask:
 
     def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:
         raise NotImplementedError
+
+    def _gripper_and_object(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout,
+                            object_pos: np.ndarray, carried: bool) -> Features:
+        """Chunks (B, T, 7) -> (B, T, 1, 12): predicted eef, object (carried with the eef if grasped now, else
+        where it is) and fingertip positions (the eef plus their offset now, turned with the wrist)."""
+        paths = self._paths(pos_model, rot_model)
+        eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
+        object0 = torch.as_tensor(object_pos, dtype=torch.float32)
+        tips0 = torch.as_tensor(self.sim.fingertips - self.sim.eef_pos, dtype=torch.float32)  # (2, 3)
+
+        def predict(actions: torch.Tensor) -> torch.Tensor:
+            actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
+            eef, obj, tips = (v.to(actions.dtype) for v in (eef0, object0, tips0))
+            eef_path, turn = paths(actions)
+            object_path = obj + (eef_path - eef) if carried else obj.expand_as(eef_path)
+            tip_paths = [eef_path + rollout.rotate(tip, turn) for tip in tips]
+            return torch.cat([eef_path, object_path, *tip_paths], dim=-1)[..., None, :]
+
+        return predict
+
+    def _true_gripper_and_object(self, object_pos: np.ndarray) -> np.ndarray:
+        """(1, 12) like one step of `_gripper_and_object`: eef, object and fingertip positions now."""
+        return np.concatenate([self.sim.eef_pos, object_pos, *self.sim.fingertips])[None]
 
     def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
         """The front camera with the obstacle sphere shown and the eef's executed and planned paths."""

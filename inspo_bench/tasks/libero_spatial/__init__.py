@@ -1,3 +1,7 @@
-"""LIBERO-Spatial (the real benchmark's 10 tasks, offline through the [libero] extra) with a deployment-time
-obstacle: the simulator, the policy's cameras and a scripted expert. The runner-side task and its suites
-build on these."""
+"""LIBERO-Spatial (the real benchmark's 10 tasks, offline through the [libero] extra) with a sphere sweeping
+across the carry: the simulator, the policy's cameras, a scripted expert, trials and the runner's task."""
+
+from inspo_bench.tasks.base import TaskPackage
+
+# 50 demonstrations per task: episode i is task i % 10 from its official initial state (i // 10) % 50.
+PACKAGE = TaskPackage.shipped(__name__, "LiberoSpatialTask", score_label="SR", length_unit="m", demo_episodes=500)

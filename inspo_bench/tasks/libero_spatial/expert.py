@@ -29,6 +29,7 @@ GRASP_Z = 0.03  # m: the grip site above the bowl's origin when pinching the rim
 PLACE_Z = 0.045  # m: the grip site above the plate's origin when the bowl rests on it
 GRIP_STEPS = 10  # steps the gripper closes (or opens) standing still
 REHEARSAL_STEPS = 150  # steps a rehearsal of the grasp may take to reach the carry
+RIM_ANGLES = (0.0, 0.45, -0.45)  # rad: where on the rim to pinch, turned from the y axis about the bowl's centre
 LIFTED = 0.03  # m: the bowl risen this far above its start by the carry means the grasp holds
 PHASE_CAP = 60  # steps after which a move counts as done even short of its target
 REACHED = 0.01  # m
@@ -54,6 +55,12 @@ class Style:
                      pause_chance=0.0 if rng.random() < 0.4 else float(rng.uniform(0.01, 0.03)),
                      pause_steps=int(rng.integers(3, 9)))
 
+    @staticmethod
+    def nominal() -> Style:
+        """The middle of every range, a straight carry and no pauses: the motion the obstacle is laid across."""
+        return Style(speed=0.9, hover=0.055, carry_speed=0.85, carry_height=0.115, side=0.0, rim_side=1.0,
+                     pause_chance=0.0, pause_steps=0)
+
 
 class LiberoExpert:
     """Stateful: call `act(sim)` once per control step; `done` once it has let go of the bowl and risen."""
@@ -62,6 +69,7 @@ class LiberoExpert:
         self.style, self.rng, self.rehearsal = style, rng, rehearsal
         self.phase, self.timer, self.pausing = "approach", 0, 0
         self.rim_side = style.rim_side
+        self.rim_angle = 0.0
         self.wrist: Rotation | None = None
         self.offset = np.zeros(3)  # the grip site relative to the bowl's origin once grasped
         self.lift_base = 0.0  # the higher of the bowl's and the plate's heights when grasped
@@ -78,10 +86,10 @@ class LiberoExpert:
         s = self.style
         if self.wrist is None:
             self.wrist = Rotation.from_quat(sim.eef_quat)
-            self.rim_side = self._free_side(sim)
+            self.rim_side, self.rim_angle = self._free_rim(sim)
             self.start_z = float(sim.eef_pos[2])
         bowl, plate = sim.pos(BOWL), sim.pos(PLATE)
-        grasp = bowl + np.array([0.0, self.rim_side * RIM, GRASP_Z])
+        grasp = bowl + np.array([RIM * np.sin(self.rim_angle), self.rim_side * RIM * np.cos(self.rim_angle), GRASP_Z])
         self.timer += 1
         if self.phase == "approach":  # over the grasp at no less than the start's height (the arm clears fixtures)
             target = np.array([*grasp[:2], max(grasp[2] + s.hover, self.start_z)])
@@ -127,17 +135,23 @@ class LiberoExpert:
         self.done = self.done or self._reached(sim, target, 2 * REACHED) or self.timer > PHASE_CAP
         return self._move(sim, target, OPEN, s.speed)
 
-    def _free_side(self, sim: LiberoSim) -> float:
-        """The style's side of the rim if a rehearsal from this very state grasps and lifts the bowl from
-        there, else the other side: a cabinet, a drawer's wall or a box beside the bowl can block the
-        fingers or the hand on one side. The rehearsal replays the trial's reset, so the episode itself
+    def _free_rim(self, sim: LiberoSim) -> tuple[float, float]:
+        """The first rim point, the style's side straight across first, from which a rehearsal from this very
+        state grasps and lifts the bowl: a cabinet, a drawer's wall or a box beside the bowl can block the
+        fingers or the hand at some of them. The rehearsal replays the trial's reset, so the episode itself
         starts from the same state."""
-        if self.rehearsal or self._lifts(sim, self.style.rim_side):
-            return self.style.rim_side
-        return -self.style.rim_side
+        if self.rehearsal:
+            return self.rim_side, self.rim_angle
+        sides = (self.style.rim_side, -self.style.rim_side)
+        candidates = [(side, angle) for angle in RIM_ANGLES for side in sides]
+        for side, angle in candidates:
+            if self._lifts(sim, side, angle):
+                return side, angle
+        return candidates[0]
 
-    def _lifts(self, sim: LiberoSim, side: float) -> bool:
+    def _lifts(self, sim: LiberoSim, side: float, angle: float) -> bool:
         trial = LiberoExpert(replace(self.style, rim_side=side, pause_chance=0.0), self.rng, rehearsal=True)
+        trial.rim_angle = angle
         lifted = False
         for _ in range(REHEARSAL_STEPS):
             sim.step(trial.act(sim))

@@ -1,4 +1,4 @@
-"""robosuite's Lift with the obstacle sphere (tasks/arm/sim.py), its cube and the gripper's fingertips.
+"""robosuite's Lift with the obstacle sphere (tasks/arm/sim.py) and its cube.
 
 Observations follow robomimic's low-dim Lift convention: robot0_eef_pos (3), robot0_eef_quat (4, xyzw),
 robot0_gripper_qpos (2), object (10: cube pos, cube quat, gripper-to-cube pos) = 19 numbers. The
@@ -16,15 +16,12 @@ OBS_DIM = 19
 TABLE_TOP = 0.8  # m: robosuite's table_offset height
 LIFTED_Z = TABLE_TOP + 0.10 + 0.02  # m: the cube's centre when its bottom face is 10 cm above the table
 HOLD_STEPS = 10  # consecutive steps held grasped at or above LIFTED_Z (0.5 s): success
-FINGERTIPS = ("gripper0_right_finger_joint1_tip", "gripper0_right_finger_joint2_tip")
 
 
 class LiftSim(ArmSim):
     def __init__(self, obstacle_radius: float) -> None:
         super().__init__(make_env("lift.Lift", obstacle_radius=obstacle_radius, seed=0))
-        model = self.env.sim.model
         self._cube_body = self.env.cube_body_id
-        self._tips = [model.body_name2id(name) for name in FINGERTIPS]
         self.held = 0
 
     def reset(self, cube_xy: tuple[float, float], cube_yaw: float, obstacle_pos: np.ndarray) -> None:
@@ -47,11 +44,6 @@ class LiftSim(ArmSim):
     @property
     def cube_yaw(self) -> float:
         return self.body_yaw(self._cube_body)
-
-    @property
-    def fingertips(self) -> np.ndarray:
-        """(2, 3): the two fingertips' positions."""
-        return np.stack([self.body_pos(b) for b in self._tips])
 
     def grasped(self) -> bool:
         return self.grasping(self.env.cube)

@@ -71,30 +71,12 @@ class LiftTask(ArmTask):
         return [SphereKeepOut(centre, self.radius, POINTS)]
 
     def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:
-        paths = self._paths(pos_model, rot_model)
-        eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
-        cube0 = torch.as_tensor(self.sim.cube_pos, dtype=torch.float32)
-        tips0 = torch.as_tensor(self.sim.fingertips - self.sim.eef_pos, dtype=torch.float32)  # (2, 3)
-        carried = self.sim.grasped()
-
-        def predict(actions: torch.Tensor) -> torch.Tensor:
-            actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
-            eef, cube, tips = (v.to(actions.dtype) for v in (eef0, cube0, tips0))
-            eef_path, turn = paths(actions)
-            cube_path = cube + (eef_path - eef) if carried else cube.expand_as(eef_path)
-            tip_paths = [eef_path + rollout.rotate(tip, turn) for tip in tips]
-            return torch.cat([eef_path, cube_path, *tip_paths], dim=-1)[..., None, :]
-
-        return predict
+        return self._gripper_and_object(pos_model, rot_model, self.sim.cube_pos, self.sim.grasped())
 
     def step(self, action: np.ndarray) -> StepOutcome:
         centre = self._execute(action)
-        features = self._true_features()
+        features = self._true_gripper_and_object(self.sim.cube_pos)
         overlap = bool(np.linalg.norm(features.reshape(POINTS, 3) - centre, axis=1).min() < self.radius)
         success = self.sim.success()
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
                            overlap=overlap, features=features)
-
-    def _true_features(self) -> np.ndarray:
-        """(1, 12) like one predicted step: eef, block and fingertip positions."""
-        return np.concatenate([self.sim.eef_pos, self.sim.cube_pos, *self.sim.fingertips])[None]

@@ -1,0 +1,25 @@
+"""One LIBERO-Spatial expert demonstration: episode i is task i % 10 from its official initial state
+(i // 10) % 50, so any first 10k episodes cover the tasks evenly; the expert's style is derived from the seed."""
+
+from __future__ import annotations
+
+from dataclasses import astuple
+from typing import Any
+
+import numpy as np
+
+from inspo_bench.spec import derive_seed
+from inspo_bench.tasks.libero_spatial.expert import LiberoExpert, Style, run_expert
+from inspo_bench.tasks.libero_spatial.scenes import INIT_STATES, MAX_STEPS, NO_OBSTACLE, TASKS, shared_world
+
+
+def demo_episode(seed: int, index: int) -> dict[str, Any]:
+    task, init = index % TASKS, (index // TASKS) % INIT_STATES
+    sim = shared_world(task)
+    sim.reset(init, NO_OBSTACLE)
+    rng = np.random.default_rng(derive_seed("libero_spatial-demo-expert", seed, index))
+    style = Style.sample(rng)
+    episode = run_expert(sim, LiberoExpert(style, rng), MAX_STEPS)
+    return {"index": index, "obs": episode["obs"].astype(np.float32), "action": episode["action"].astype(np.float32),
+            "state": episode["state"], "success": bool(episode["success"]),
+            "style": np.array(astuple(style), dtype=np.float64), "task_index": task, "init_state": init}

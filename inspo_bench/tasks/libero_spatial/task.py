@@ -1,0 +1,104 @@
+"""LIBERO-Spatial as the runner sees it: pick the black bowl up and place it on the plate while a sphere
+sweeps across the carry (scenes.py lays its path per task).
+
+Constraint (judged on the true state after every executed step): the sphere's centre comes within its
+radius of the grip site, either fingertip or the target bowl's origin (the bowl's body, at the centre of
+its base). Planning sees the same function on the rollout prediction: features (B, T, 1, 12) = predicted
+grip site, bowl (carried with the gripper once grasped) and fingertip positions, against the sphere's known
+future centres. The sphere has no physical effect; whether the policy's cameras draw it is the suite's
+`render_obstacle`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from inspo_bench.errors import UserError
+from inspo_bench.features import Feature, Observation
+from inspo_bench.spec import Scene
+from inspo_bench.tasks.arm import rollout
+from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
+from inspo_bench.tasks.arm.task import ArmTask, Features
+from inspo_bench.tasks.base import StepOutcome
+from inspo_bench.tasks.libero_spatial import cameras
+from inspo_bench.tasks.libero_spatial.libero import TaskInfo, spatial_tasks
+from inspo_bench.tasks.libero_spatial.sim import BOWL, LiberoSim
+
+# The low-dimensional observation: eef position (3), quaternion (4), gripper (2) and LIBERO's object state
+# (70: every object's position, quaternion and pose relative to the eef), beside the instruction.
+STATE_DIM = 79
+FEATURES = {"state": (Feature("state", "state", (STATE_DIM,)), Feature("instruction", "language")),
+            "image": cameras.FEATURES}
+POINTS = 4  # grip site, bowl, two fingertips
+PARKED = (0.0, 0.0, -1.0)
+
+
+class LiberoSpatialTask(ArmTask):
+    name = "libero_spatial"
+    # Largest error (m) over a probe chunk, as for Can's first-order OSC model (docs/tasks/libero_spatial.md).
+    rollout_tolerance = 0.1
+
+    def __init__(self, obs: str, horizon: int, obstacle: Any = None, render_obstacle: bool = False) -> None:
+        if obs not in FEATURES:
+            raise UserError(f"libero_spatial: unknown observation kind '{obs}' (known: {', '.join(FEATURES)})")
+        self.features = FEATURES[obs]
+        try:
+            self.radius, self.amplitude = float(obstacle["radius"]), float(obstacle["amplitude"])
+            self.period = float(obstacle["period"])
+        except (KeyError, TypeError, ValueError, AttributeError):
+            raise UserError(f"libero_spatial: [options.obstacle] needs radius and amplitude (m) and period "
+                            f"(control steps), got {obstacle!r}") from None
+        if self.radius <= 0 or self.amplitude < 0 or self.period <= 0:
+            raise UserError("libero_spatial: [options.obstacle] needs radius > 0, amplitude >= 0, period > 0")
+        self.render_obstacle = bool(render_obstacle)
+        self.tasks: tuple[TaskInfo, ...] = spatial_tasks()
+        self.worlds: dict[int, LiberoSim] = {}  # built on first use: ~15 s each
+        self.cameras: dict[int, cameras.LiberoCameras] = {}
+        self.info = self.tasks[0]
+        super().__init__("libero_spatial", None, ObstaclePath(self.radius, PARKED), horizon)
+
+    def path_of(self, scene: Scene) -> ObstaclePath:
+        """The sweep across the task's nominal carry (scenes.py), through its midpoint at the nominal step."""
+        cx, cy, cz, nx, ny, step = scene.init_state[3:9]
+        return ObstaclePath(self.radius, (cx, cy, cz), (self.amplitude * nx, self.amplitude * ny, 0.0),
+                            self.period, -2 * np.pi * step / self.period)
+
+    def reset(self, scene: Scene, constraints_on: bool = True) -> None:
+        task, init = int(scene.init_state[0]), int(scene.init_state[1])
+        if not (0 <= task < len(self.tasks) and 0 <= init < 50):
+            raise UserError(f"libero_spatial: scene {scene.index} names task {task}, initial state {init}")
+        self.info = self.tasks[task]
+        if task not in self.worlds:
+            self.worlds[task] = LiberoSim(self.info, self.radius, rendered=False)
+        self.sim = self.worlds[task]
+        self.path = self.path_of(scene)
+        self.sim.reset(init, self.path.at(0))
+        self._start(constraints_on)
+
+    def observation(self) -> Observation:
+        if self.features is not FEATURES["image"]:
+            return {"state": self.sim.observation(), "instruction": self.info.instruction}
+        if self.info.index not in self.cameras:
+            self.cameras[self.info.index] = cameras.LiberoCameras(self.info, self.radius, self.render_obstacle)
+        return self.cameras[self.info.index].observe(self.sim.get_state(), self.path.at(self.t))
+
+    @property
+    def constraints(self) -> list[Any]:
+        if not self.constraints_on:
+            return []
+        future = self.path.at(np.arange(self.t + 1, self.t + 1 + self.horizon))
+        return [SphereKeepOut(torch.as_tensor(future, dtype=torch.float32), self.radius, POINTS)]
+
+    def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:
+        return self._gripper_and_object(pos_model, rot_model, self.sim.pos(BOWL), self.sim.grasped())
+
+    def step(self, action: np.ndarray) -> StepOutcome:
+        centre = self._execute(action)
+        features = self._true_gripper_and_object(self.sim.pos(BOWL))
+        overlap = bool(np.linalg.norm(features.reshape(POINTS, 3) - centre, axis=1).min() < self.radius)
+        success = self.sim.success()
+        return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
+                           overlap=overlap, features=features)
