@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: policies-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: libero-data policies-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -95,6 +95,14 @@ can-data: install
 	$(BENCH) demos can --episodes 200 --seed 0 --workers 2 --out inspo_bench/data/can_demos.npz
 	$(PY) -m inspo_bench.tasks.arm.rollout can
 	$(BENCH) scenes can --seed 0 --n 50 --workers 2 --format json > suites/can_scenes.json
+
+# LIBERO-Spatial (the [libero] extra): 500 expert demonstrations (50 per task; resumable, ~30 min with 2
+# workers here; kept under results/demos/, not committed), the rollout fit and the 50 frozen trials.
+LIBERO_DEMOS := results/demos/libero_spatial_demos.npz
+libero-data: install-libero
+	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --workers 2 --out $(LIBERO_DEMOS)
+	$(PY) -m inspo_bench.tasks.arm.rollout libero_spatial $(LIBERO_DEMOS)
+	$(BENCH) scenes libero_spatial --seed 0 --n 50 --workers 2 --format json > suites/libero_spatial_scenes.json
 
 # Lift (robosuite, Table III): the paper's 55 expert demonstrations, the rollout fit, and the 50 frozen
 # trials (suite lift plays the first 10, lift50 all 50).
