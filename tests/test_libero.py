@@ -119,3 +119,22 @@ def test_the_rendered_suite_differs_only_in_drawing_the_sphere() -> None:
     assert hidden.scenes_file == drawn.scenes_file
     assert {**hidden.options, "render_obstacle": True} == drawn.options
     assert drawn.make_task().render_obstacle and not hidden.make_task().render_obstacle
+
+
+def test_a_trial_plays_the_same_whatever_ran_before_it_in_the_world() -> None:
+    from inspo_bench.tasks.libero_spatial.scenes import shared_world
+
+    world = shared_world(4)
+    actions = np.random.default_rng(0).uniform(-0.6, 0.6, size=(12, 7))
+
+    def play(init: int, steps: int) -> list[np.ndarray]:
+        world.reset(init, AWAY)
+        seen = []
+        for action in actions[:steps]:
+            world.step(action)
+            seen.append(np.concatenate([world.get_state(), world.eef_pos]))  # the state and what is observed
+        return seen
+
+    first = play(2, 12)
+    play(7, 5)  # a trial of another length in between leaves robosuite's sensor clocks elsewhere
+    assert all(np.array_equal(a, b) for a, b in zip(first, play(2, 12), strict=True))

@@ -32,6 +32,7 @@ REHEARSAL_STEPS = 150  # steps a rehearsal of the grasp may take to reach the ca
 RIM_ANGLES = (0.0, 0.45, -0.45)  # rad: where on the rim to pinch, turned from the y axis about the bowl's centre
 LIFTED = 0.03  # m: the bowl risen this far above its start by the carry means the grasp holds
 PHASE_CAP = 60  # steps after which a move counts as done even short of its target
+STALL_STEPS, STALL_M = 8, 0.004  # a move that got no further than this in as many steps is as far as it goes
 REACHED = 0.01  # m
 
 
@@ -68,6 +69,7 @@ class LiberoExpert:
     def __init__(self, style: Style, rng: np.random.Generator, rehearsal: bool = False) -> None:
         self.style, self.rng, self.rehearsal = style, rng, rehearsal
         self.phase, self.timer, self.pausing = "approach", 0, 0
+        self.trail: list[np.ndarray] = []  # the grip site since the current move began
         self.rim_side = style.rim_side
         self.rim_angle = 0.0
         self.wrist: Rotation | None = None
@@ -113,11 +115,12 @@ class LiberoExpert:
         if self.phase == "carry":
             if self.pausing > 0 or (self.waypoints and self.rng.random() < s.pause_chance):
                 self.pausing = self.pausing - 1 if self.pausing > 0 else s.pause_steps
+                self.trail = []
                 return self._move(sim, sim.eef_pos, CLOSE, s.carry_speed)
             target = self.waypoints[0]
-            if self._reached(sim, target, 2 * REACHED) or self.timer > PHASE_CAP:
+            if self._reached(sim, target, 2 * REACHED) or self._stalled(sim) or self.timer > PHASE_CAP:
                 self.waypoints.pop(0)
-                self.timer = 0
+                self.timer, self.trail = 0, []
                 if not self.waypoints:
                     self._next("lower")
             return self._move(sim, target, CLOSE, s.carry_speed)
@@ -175,10 +178,17 @@ class LiberoExpert:
     def _reached(self, sim: LiberoSim, target: np.ndarray, within: float = REACHED) -> bool:
         return bool(np.linalg.norm(target - sim.eef_pos) < within)
 
+    def _stalled(self, sim: LiberoSim) -> bool:
+        """The arm has stopped short of its target (a joint limit, or the hand against a fixture): moving on
+        beats waiting out the phase's cap."""
+        self.trail.append(sim.eef_pos)
+        return len(self.trail) > STALL_STEPS and bool(np.linalg.norm(self.trail[-1] - self.trail[-1 - STALL_STEPS])
+                                                      < STALL_M)
+
     def _toward(self, sim: LiberoSim, target: np.ndarray, grip: float, speed: float, then: str) -> np.ndarray:
-        if self._reached(sim, target) or self.timer > PHASE_CAP:
+        if self._reached(sim, target) or self._stalled(sim) or self.timer > PHASE_CAP:
             self._next(then)
         return self._move(sim, target, grip, speed)
 
     def _next(self, phase: str) -> None:
-        self.phase, self.timer = phase, 0
+        self.phase, self.timer, self.trail = phase, 0, []

@@ -90,11 +90,21 @@ class LiberoSim(ArmSim):
         self._initial_state = self.init_states[init]
         self._trial = (init, np.array(obstacle_pos, dtype=np.float64))
         self._forget_previous_episode()
+        self._restart_clocks()
         self.move_obstacle(obstacle_pos)
         self.env.sim.forward()
         self.refresh_observation()
         for _ in range(SETTLE_STEPS):
             self.step(np.array([0, 0, 0, 0, 0, 0, -1.0]))
+
+    def _restart_clocks(self) -> None:
+        """robosuite's observables sample on their own timers, which a reset leaves running (and a float
+        remainder of them decides at which substep a value is read): without the environment's own reset,
+        restart them, or a trial's observations depend on how long the trials before it ran."""
+        for observable in self.env._observables.values():
+            observable.reset()
+            observable._sampled = False
+        self.env.timestep, self.env.cur_time = 0, 0.0
 
     def replay_reset(self) -> None:
         """The last reset again, to the same state (an expert's rehearsal undone)."""

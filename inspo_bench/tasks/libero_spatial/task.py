@@ -44,7 +44,7 @@ class LiberoSpatialTask(ArmTask):
     def __init__(self, obs: str, horizon: int, obstacle: Any = None, render_obstacle: bool = False) -> None:
         if obs not in FEATURES:
             raise UserError(f"libero_spatial: unknown observation kind '{obs}' (known: {', '.join(FEATURES)})")
-        self.features = FEATURES[obs]
+        self.features, self.images = FEATURES[obs], obs == "image"
         try:
             self.radius, self.amplitude = float(obstacle["radius"]), float(obstacle["amplitude"])
             self.period = float(obstacle["period"])
@@ -79,7 +79,7 @@ class LiberoSpatialTask(ArmTask):
         self._start(constraints_on)
 
     def observation(self) -> Observation:
-        if self.features is not FEATURES["image"]:
+        if not self.images:
             return {"state": self.sim.observation(), "instruction": self.info.instruction}
         if self.info.index not in self.cameras:
             self.cameras[self.info.index] = cameras.LiberoCameras(self.info, self.radius, self.render_obstacle)
