@@ -44,16 +44,24 @@ def load_checkpoint(path: Path) -> tuple[dict[str, Any], str]:
 
 
 def build_net(config: dict[str, Any]) -> torch.nn.Module:
-    """The U-Net alone for a state policy; with `vision` in the config, the U-Net and its image encoders."""
+    """The U-Net alone for a state policy; with `vision` or `language` in the config, the U-Net and its image
+    and instruction encoders (an instruction enters the condition once, not per observed step)."""
+    from inspo_bench.policies.language import InstructionEncoder
     from inspo_bench.policies.vision import EncoderConfig, ImageEncoder, VisionUnet
 
     vision = config.get("vision") or {}
+    language = config.get("language") or {}
     encoder = EncoderConfig.from_dict(vision["encoder"]) if vision else None
     images = list(vision.get("images", ()))
+    texts = list(language.get("features", ()))
     per_step = config["obs_dim"] + len(images) * (encoder.out_dim if encoder else 0)
-    unet = ConditionalUnet1D(config["action_dim"], per_step * config["observe"], tuple(config["down_dims"]),
+    cond_dim = per_step * config["observe"] + len(texts) * int(language.get("dim", 0))
+    unet = ConditionalUnet1D(config["action_dim"], cond_dim, tuple(config["down_dims"]),
                              config.get("step_embed_dim", 64))
-    return VisionUnet(unet, {name: ImageEncoder(encoder) for name in images}) if encoder else unet
+    if not (images or texts):
+        return unet
+    return VisionUnet(unet, {name: ImageEncoder(encoder) for name in images} if encoder else {},
+                      {name: InstructionEncoder(language["vocab"], int(language["dim"])) for name in texts})
 
 
 def load_net(data: dict[str, Any], path: Path) -> torch.nn.Module:

@@ -42,12 +42,10 @@ class UnetPolicy:
 
     def __init__(self, net: torch.nn.Module, obs_norm: MinMax, act_norm: MinMax, spec: PolicySpec,
                  digest: str, net_config: dict[str, Any]) -> None:
-        unsupported = [f.name for f in spec.features if f.kind == "language"]
-        if unsupported:
-            raise UserError(f"policy kind '{self.kind}' conditions on state and image features, not {unsupported}")
-        missing = [f.name for f in spec.features if f.kind == "image" and f.name not in getattr(net, "encoders", {})]
-        if missing:
-            raise UserError(f"policy kind '{self.kind}': the network has no image encoder for {missing}")
+        for kind, modules in (("image", "encoders"), ("language", "instructions")):
+            missing = [f.name for f in spec.features if f.kind == kind and f.name not in getattr(net, modules, {})]
+            if missing:
+                raise UserError(f"policy kind '{self.kind}': the network has no {kind} encoder for {missing}")
         self.net, self.obs_norm, self.act_norm, self.spec, self.digest = net, obs_norm, act_norm, spec, digest
         self.net_config = net_config
         self.name = self.kind
@@ -59,15 +57,17 @@ class UnetPolicy:
 
     def encode(self, obs: ObsHistory, encoded: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Each step's image features (one encoder per camera), then its normalized state features,
-        over the T_o history, flattened: (B, T_o * D). `encoded` holds cameras' encoder outputs
-        (B, T_o, out_dim) already known, used in place of their frames (training on frozen encoders)."""
+        over the T_o history, flattened, then each instruction's embedding once: (B, T_o * D + E).
+        `encoded` holds cameras' encoder outputs (B, T_o, out_dim) already known, used in place of their
+        frames (training on frozen encoders)."""
         known = encoded or {}
         parts = [known[f.name] if f.name in known else self.net.encoders[f.name](obs[f.name])
                  for f in self.spec.features if f.kind == "image"]
         states = [obs[f.name] for f in self.spec.features if f.kind == "state"]
         if states:
             parts.append(self.obs_norm.normalize(torch.cat(states, dim=-1)))
-        return torch.cat(parts, dim=-1).flatten(1)
+        texts = [self.net.instructions[f.name](obs[f.name]) for f in self.spec.features if f.kind == "language"]
+        return torch.cat([torch.cat(parts, dim=-1).flatten(1), *texts], dim=-1)
 
     def expand(self, cond: torch.Tensor, batch: int) -> torch.Tensor:
         return cond.expand(batch, -1) if len(cond) == 1 else cond

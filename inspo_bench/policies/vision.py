@@ -118,12 +118,15 @@ class ImageEncoder(nn.Module):
 
 
 class VisionUnet(nn.Module):
-    """The action U-Net plus one image encoder per image feature, trained end to end, saved as one."""
+    """The action U-Net plus one image encoder per image feature and one instruction encoder per language
+    feature, trained end to end, saved as one."""
 
-    def __init__(self, unet: ConditionalUnet1D, encoders: Mapping[str, ImageEncoder]) -> None:
+    def __init__(self, unet: ConditionalUnet1D, encoders: Mapping[str, ImageEncoder],
+                 instructions: Mapping[str, nn.Module] | None = None) -> None:
         super().__init__()
         self.unet = unet
         self.encoders = nn.ModuleDict(dict(encoders))
+        self.instructions = nn.ModuleDict(dict(instructions or {}))
 
     def forward(self, x: torch.Tensor, timestep: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         return self.unet(x, timestep, cond)

@@ -129,7 +129,7 @@ class LiberoExpert:
             centred = np.linalg.norm(plate[:2] - bowl[:2]) < REACHED
             if (centred and self._reached(sim, target)) or self.timer > PHASE_CAP:
                 self._next("release")
-            return self._move(sim, target, CLOSE, s.carry_speed)
+            return pose_command(sim, target, Rotation.from_quat(sim.eef_quat), CLOSE, s.carry_speed)
         if self.phase == "release":
             if self.timer > GRIP_STEPS:
                 self._next("retreat")
