@@ -173,3 +173,14 @@ def test_bad_obstacle_options_are_one_line_errors(tmp_path: Path) -> None:
         path.write_text(text.replace(old, new).replace('scenes_file = "lift_scenes.json"', ""))
         with pytest.raises(UserError, match=message):
             load_suite(str(path)).make_task()
+
+
+def test_the_rollout_fit_is_the_shipped_one_and_can_hold_out_the_last_episodes() -> None:
+    dataset = rollout.DATA_DIR / "lift_demos.npz"
+    assert rollout.fit(dataset) == rollout.load("lift")  # data/lift_rollout.json is this fit, on every episode
+    fitted, held = rollout.episodes(dataset, slice(None, -5)), rollout.episodes(dataset, slice(-5, None))
+    with np.load(dataset) as data:
+        total, kept = len(data["obs"]), len(data["episode_ends"])
+        assert np.array_equal(np.concatenate([fitted[0], held[0]]), data["obs"])
+    assert len(fitted[2]) == kept - 5 and len(held[2]) == 5 and fitted[2][-1] + held[2][-1] == total
+    assert rollout.fit(dataset, slice(None, -5)) != rollout.load("lift")

@@ -77,9 +77,18 @@ def displacements(obs: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.nda
     return pos, rot
 
 
-def fit(dataset: Path) -> Coefficients:
+def episodes(dataset: Path, keep: slice = slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kept episodes `keep` of a demonstration dataset: observations, actions and their end indices."""
     with np.load(dataset) as data:
         obs, actions, ends = data["obs"], data["action"], data["episode_ends"]
+    starts = np.concatenate([[0], ends[:-1]])
+    pieces = [slice(int(a), int(b)) for a, b in zip(starts[keep], ends[keep], strict=True)]
+    return (np.concatenate([obs[p] for p in pieces]), np.concatenate([actions[p] for p in pieces]),
+            np.cumsum([p.stop - p.start for p in pieces]))
+
+
+def fit(dataset: Path, keep: slice = slice(None)) -> Coefficients:
+    obs, actions, ends = episodes(dataset, keep)
     pos, rot = displacements(obs, ends)
     return Coefficients(*_ar_fit(pos, actions[:, 0:3], ends, POS_SCALE),
                         *_ar_fit(rot, actions[:, 3:6], ends, ROT_SCALE))
@@ -121,10 +130,10 @@ class EefRollout:
                 + torch.einsum("ts,...sd->...td", self.on_a[:horizon, :horizon].to(dtype), actions))
 
 
-def prediction_error(dataset: Path, coeffs: Coefficients, horizon: int = 16) -> dict[str, float]:
+def prediction_error(dataset: Path, coeffs: Coefficients, horizon: int = 16,
+                     keep: slice = slice(None)) -> dict[str, float]:
     """Position error (m) of the predicted eef position after `horizon` steps, over demo chunks."""
-    with np.load(dataset) as data:
-        obs, actions, ends = data["obs"], data["action"], data["episode_ends"]
+    obs, actions, ends = episodes(dataset, keep)
     pos, _ = displacements(obs, ends)
     model = EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, horizon)
     errors, start = [], 0
@@ -140,23 +149,33 @@ def prediction_error(dataset: Path, coeffs: Coefficients, horizon: int = 16) -> 
 
 
 def main() -> None:
-    """`python -m inspo_bench.tasks.arm.rollout TASK [DATASET]`: fit on the task's demonstrations, report, write
-    data/TASK_rollout.json."""
-    import sys
+    """`python -m inspo_bench.tasks.arm.rollout TASK [DATASET] [--holdout K] [--horizon H]`: fit on the task's
+    demonstrations (all but the last K kept episodes), report the error, write data/TASK_rollout.json."""
+    import argparse
 
-    if len(sys.argv) < 2:
-        sys.exit("usage: python -m inspo_bench.tasks.arm.rollout TASK [DATASET]")
-    task = sys.argv[1]
-    dataset = Path(sys.argv[2]) if len(sys.argv) > 2 else DATA_DIR / f"{task}_demos.npz"
-    coeffs = fit(dataset)
-    errors = prediction_error(dataset, coeffs)
-    naive = prediction_error(dataset, Coefficients(1.0, 0.0, 1.0, 0.0))  # plain cumulative sum of the deltas
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("task")
+    parser.add_argument("dataset", nargs="?", type=Path, default=None)
+    parser.add_argument("--holdout", type=int, default=0, help="kept episodes at the end left out of the fit")
+    parser.add_argument("--horizon", type=int, default=16, help="chunk length the error is reported at")
+    args = parser.parse_args()
+    dataset = args.dataset or DATA_DIR / f"{args.task}_demos.npz"
+    fitted = slice(None, -args.holdout) if args.holdout else slice(None)
+    coeffs = fit(dataset, fitted)
+    errors = prediction_error(dataset, coeffs, args.horizon, fitted)
+    naive = prediction_error(dataset, Coefficients(1.0, 0.0, 1.0, 0.0), args.horizon, fitted)  # a plain sum
     errors["cumulative_sum_mean_m"] = naive["mean_m"]
-    out = coefficients_file(task)
+    report = f"{args.horizon}-step end-point error: mean {errors['mean_m'] * 100:.2f} cm, " \
+             f"p95 {errors['p95_m'] * 100:.2f} cm over {errors['chunks']} chunks " \
+             f"(cumulative sum: mean {naive['mean_m'] * 100:.1f} cm)"
+    if args.holdout:
+        held = prediction_error(dataset, coeffs, args.horizon, slice(-args.holdout, None))
+        errors["heldout"] = {"episodes": args.holdout, **held}
+        report += f"; on the {args.holdout} held-out episodes: mean {held['mean_m'] * 100:.2f} cm, " \
+                  f"p95 {held['p95_m'] * 100:.2f} cm over {held['chunks']} chunks"
+    out = coefficients_file(args.task)
     save(coeffs, errors, out)
-    print(f"{coeffs}\n16-step end-point error: mean {errors['mean_m'] * 100:.2f} cm, "
-          f"p95 {errors['p95_m'] * 100:.2f} cm "
-          f"over {errors['chunks']} chunks (cumulative sum: mean {naive['mean_m'] * 100:.1f} cm) -> {out}")
+    print(f"{coeffs}\n{report} -> {out}")
 
 
 if __name__ == "__main__":
