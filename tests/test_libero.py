@@ -138,3 +138,21 @@ def test_a_trial_plays_the_same_whatever_ran_before_it_in_the_world() -> None:
     first = play(2, 12)
     play(7, 5)  # a trial of another length in between leaves robosuite's sensor clocks elsewhere
     assert all(np.array_equal(a, b) for a, b in zip(first, play(2, 12), strict=True))
+
+
+def test_a_stored_demonstration_row_renders_in_its_own_tasks_world_what_was_seen_live() -> None:
+    from inspo_bench.scenestore import frozen_scenes
+    from inspo_bench.spec import load_suite
+
+    suite = load_suite("libero_spatial")  # the sphere is never drawn here, so frames depend on the state only
+    scenes, _ = frozen_scenes(suite)
+    task = suite.make_task()
+    task.reset(scenes[5])  # task 1
+    for action in np.random.default_rng(1).uniform(-0.5, 0.5, size=(6, 7)):
+        task.step(action)
+    live, row = task.observation(), np.concatenate([[1.0], task.sim.get_state()])
+    task.reset(scenes[0])  # another task's world in between
+    task.restore(row)
+    again = task.observation()
+    assert task.info.index == 1 and again["instruction"] == live["instruction"]
+    assert all(np.array_equal(live[name], again[name]) for name in live if name != "instruction")

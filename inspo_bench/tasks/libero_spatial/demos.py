@@ -1,5 +1,8 @@
 """One LIBERO-Spatial expert demonstration: episode i is task i % 10 from its official initial state
-(i // 10) % 50, so any first 10k episodes cover the tasks evenly; the expert's style is derived from the seed."""
+(i // 10) % 50, so any first 10k episodes cover the tasks evenly; the expert's style is derived from the seed.
+
+A stored state row is the task's index followed by the MuJoCo state (time, qpos, qvel), so that a row alone
+says which world to restore it in (`LiberoSpatialTask.restore`)."""
 
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ def demo_episode(seed: int, index: int) -> dict[str, Any]:
     rng = np.random.default_rng(derive_seed("libero_spatial-demo-expert", seed, index))
     style = Style.sample(rng)
     episode = run_expert(sim, LiberoExpert(style, rng), MAX_STEPS)
+    states = np.hstack([np.full((len(episode["state"]), 1), float(task)), episode["state"]])
     return {"index": index, "obs": episode["obs"].astype(np.float32), "action": episode["action"].astype(np.float32),
-            "state": episode["state"], "success": bool(episode["success"]),
+            "state": states, "success": bool(episode["success"]),
             "style": np.array(astuple(style), dtype=np.float64), "task_index": task, "init_state": init}

@@ -70,13 +70,26 @@ class LiberoSpatialTask(ArmTask):
         task, init = int(scene.init_state[0]), int(scene.init_state[1])
         if not (0 <= task < len(self.tasks) and 0 <= init < 50):
             raise UserError(f"libero_spatial: scene {scene.index} names task {task}, initial state {init}")
+        self._enter(task)
+        self.path = self.path_of(scene)
+        self.sim.reset(init, self.path.at(0))
+        self._start(constraints_on)
+
+    def restore(self, state: np.ndarray) -> None:
+        """A stored demonstration row (the task's index, then the MuJoCo state) in its task's world, the
+        sphere parked out of sight, so `observation()` renders what the policy saw there."""
+        self._enter(int(state[0]))
+        self.path, self.t = ObstaclePath(self.radius, PARKED), 0
+        self.sim.move_obstacle(self.path.at(0))
+        self.sim.restore(np.asarray(state[1:], dtype=np.float64))
+        self.sim.refresh_observation()
+
+    def _enter(self, task: int) -> None:
+        """Make `task`'s world the current one (built on first use)."""
         self.info = self.tasks[task]
         if task not in self.worlds:
             self.worlds[task] = LiberoSim(self.info, self.radius, rendered=False)
         self.sim = self.worlds[task]
-        self.path = self.path_of(scene)
-        self.sim.reset(init, self.path.at(0))
-        self._start(constraints_on)
 
     def observation(self) -> Observation:
         if not self.images:
