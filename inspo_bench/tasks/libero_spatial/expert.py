@@ -26,6 +26,7 @@ OPEN, CLOSE, HOLD = -1.0, 1.0, 0.0  # the gripper moves 1/10 of its range per st
 NARROW_STEPS = 6  # closing steps at the start of the approach: fingertips about 2.3 cm either side, not 4.7
 RIM = 0.047  # m: the bowl's rim radius (its wall's collision boxes)
 GRASP_Z = 0.03  # m: the grip site above the bowl's origin when pinching the rim
+APPROACH_CLEARANCE = 0.12  # m: the least height of the approach over the bowl's origin
 PLACE_Z = 0.045  # m: the grip site above the plate's origin when the bowl rests on it
 GRIP_STEPS = 10  # steps the gripper closes (or opens) standing still
 REHEARSAL_STEPS = 150  # steps a rehearsal of the grasp may take to reach the carry
@@ -93,8 +94,10 @@ class LiberoExpert:
         bowl, plate = sim.pos(BOWL), sim.pos(PLATE)
         grasp = bowl + np.array([RIM * np.sin(self.rim_angle), self.rim_side * RIM * np.cos(self.rim_angle), GRASP_Z])
         self.timer += 1
-        if self.phase == "approach":  # over the grasp at no less than the start's height (the arm clears fixtures)
-            target = np.array([*grasp[:2], max(grasp[2] + s.hover, self.start_z)])
+        if self.phase == "approach":  # over the grasp, no lower than the start (the arm clears fixtures) and
+            # well over the bowl (one on the cabinet stands nearly as high as the start: fingers skimming its
+            # rim on the way push it off)
+            target = np.array([*grasp[:2], max(grasp[2] + s.hover, self.start_z, bowl[2] + APPROACH_CLEARANCE)])
             narrowing = CLOSE if self.timer <= NARROW_STEPS else HOLD
             return self._toward(sim, target, narrowing, s.speed, "descend")
         if self.phase == "descend":
