@@ -23,9 +23,11 @@ STEERERS = {
     "inspo": "inspo_bench.steer.inspo:InspoSteerer",
 }
 STEERER_ALIASES = {"best-of-n": "best_of_n", "bon": "best_of_n"}
-POLICIES = {"drifting": "inspo_bench.policies.shipped:drifting", "diffusion": "inspo_bench.policies.shipped:diffusion"}
+POLICIES = {"drifting": "inspo_bench.policies.shipped:drifting", "diffusion": "inspo_bench.policies.shipped:diffusion",
+            "flow": "inspo_bench.policies.shipped:flow"}
 POLICY_KINDS = {"drifting": "inspo_bench.policies.drifting:DriftingPolicy",
-                "diffusion": "inspo_bench.policies.diffusion:DiffusionPolicy"}
+                "diffusion": "inspo_bench.policies.diffusion:DiffusionPolicy",
+                "flow": "inspo_bench.policies.flow:FlowPolicy"}
 
 
 def load_object(path: str) -> Any:

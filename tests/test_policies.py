@@ -14,6 +14,7 @@ from inspo_bench.policies.base import GenerativePolicy, GuidablePolicy, PolicySp
 from inspo_bench.policies.checkpoint import build_net, load_checkpoint, save_checkpoint
 from inspo_bench.policies.diffusion import DiffusionPolicy
 from inspo_bench.policies.drifting import DriftingPolicy
+from inspo_bench.policies.flow import FlowPolicy
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.schedule import Schedule, squaredcos_cap_v2
 
@@ -73,6 +74,48 @@ def test_diffusion_samplers_are_deterministic_functions_of_their_noise(tmp_path:
     assert not torch.allclose(unguided, steered)  # the gradient moved the samples
     with pytest.raises(UserError):
         DiffusionPolicy.load(path, nfe=7)
+
+
+def test_flow_matching_integrates_deterministically_and_is_guided_at_every_step(tmp_path: Path) -> None:
+    path = _saved(tmp_path, "flow")
+    obs = {"state": torch.rand(2, 2, 18) * 512}
+    for nfe in (10, 3):
+        policy = FlowPolicy.load(path, nfe=nfe)
+        assert policy.nfe == nfe and isinstance(policy, GuidablePolicy) and policy.noise_shape == (16, 2)
+        noise = torch.randn(2, 16, 2, generator=torch.Generator().manual_seed(3))
+        with torch.no_grad():
+            cond = policy.encode(obs)
+            a, b = policy.sample(cond, noise), policy.sample(cond, noise.clone())
+        assert a.shape == (2, 15, 2) and torch.equal(a, b)
+        assert (a >= -1e-3).all() and (a <= 512 + 1e-3).all()
+    policy = FlowPolicy.load(path)
+    assert policy.nfe == 10  # pi0.5's default
+    recorder = _RecordingGuide()
+    unguided = policy.sample(policy.encode(obs), torch.zeros(2, 16, 2))
+    steered = policy.sample_guided(policy.encode(obs), torch.zeros(2, 16, 2), recorder)
+    assert recorder.calls == 10 and recorder.shapes == {(2, 15, 2)}
+    assert float(steered[..., 0].mean()) > float(unguided[..., 0].mean())  # pushed the way the cost falls
+    with pytest.raises(UserError):
+        FlowPolicy.load(path, nfe=0)
+
+
+def test_the_flow_loss_regresses_the_straight_paths_velocity_at_a_uniform_point() -> None:
+    target = torch.rand(4, 16, 2) * 2 - 1
+    torch.manual_seed(1)
+    s, noise = torch.rand(4), torch.randn_like(target)  # what the loss draws, in its order
+    seen: dict[str, torch.Tensor] = {}
+
+    class Oracle(torch.nn.Module):
+        def forward(self, x: torch.Tensor, t: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+            seen.update(x=x, t=t)
+            return target - noise
+
+    policy = FlowPolicy(Oracle(), MinMax(torch.zeros(18), torch.ones(18)), MinMax(-torch.ones(2), torch.ones(2)),
+                        SPEC, "test", CONFIG)
+    torch.manual_seed(1)
+    assert float(policy.loss(torch.zeros(4, 36), target, None)) == 0.0
+    assert torch.allclose(seen["x"], (1 - s)[:, None, None] * noise + s[:, None, None] * target)
+    assert torch.allclose(seen["t"], s * 100)
 
 
 class _RecordingGuide:
@@ -140,7 +183,7 @@ def test_train_init_continues_a_checkpoint_and_refuses_another_architecture(cli,
     assert code == 2 and "cannot continue" in error
 
 
-@pytest.mark.parametrize("kind", ["drifting", "diffusion"])
+@pytest.mark.parametrize("kind", ["drifting", "diffusion", "flow"])
 def test_training_any_kind_writes_a_checkpoint_with_its_spec(cli, tmp_path: Path, kind: str) -> None:
     """The training loop has no branch on the kind: each trains a few steps through its own loss and options."""
     out = tmp_path / f"{kind}.pt"

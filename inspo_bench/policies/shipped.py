@@ -1,4 +1,4 @@
-"""The policies a suite ships: `--policy drifting` / `--policy diffusion` resolve to its checkpoints."""
+"""The policies a suite ships: `--policy drifting` / `diffusion` / `flow` resolve to its checkpoints."""
 
 from __future__ import annotations
 
@@ -24,3 +24,7 @@ def drifting(suite: SuiteSpec) -> Any:
 
 def diffusion(suite: SuiteSpec, nfe: int = 100) -> Any:
     return shipped(suite, "diffusion", nfe=nfe)
+
+
+def flow(suite: SuiteSpec, nfe: int = 10) -> Any:
+    return shipped(suite, "flow", nfe=nfe)
