@@ -4,7 +4,8 @@ The demonstration datasets keep every step's full simulator state, so an image s
 (cameras and the state features beside them) are rendered here once per (suite, dataset) and never
 committed: `inspo-bench render-demos --suite pusht_image`, or the first training run that needs them.
 The task renders them itself (its optional `restore(state)` then its own `observation()`), so a
-training frame is exactly what the policy sees during evaluation. One .npy per feature, memory-mapped.
+training frame is exactly what the policy sees during evaluation. One .npy per feature, memory-mapped; a
+language feature (an instruction) is stored as each row's index into the texts listed in meta.json.
 """
 
 from __future__ import annotations
@@ -52,6 +53,15 @@ def _render_chunk(job: tuple[str, np.ndarray, int]) -> tuple[int, dict[str, np.n
     return first, {name: np.stack(values) for name, values in frames.items()}
 
 
+def _text_rows(known: list[str], values: np.ndarray) -> np.ndarray:
+    """A language feature's strings as indices into `known` (extended with any new one): a task has a few
+    instructions, so each row stores two bytes instead of its text."""
+    for text in values:
+        if str(text) not in known:
+            known.append(str(text))
+    return np.array([known.index(str(text)) for text in values], dtype=np.int16)
+
+
 def _meta(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[str, Any]:
     return {"suite": suite.name, "dataset_sha256": digest, "features": describe(features)}
 
@@ -63,7 +73,10 @@ def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[s
         meta = json.loads((folder / "meta.json").read_text())
         if {k: meta.get(k) for k in ("suite", "dataset_sha256", "features")} != _meta(suite, features, digest):
             return None
-        return {name: np.load(folder / f"{name}.npy", mmap_mode="r") for name in meta["shapes"]}
+        found = {name: np.load(folder / f"{name}.npy", mmap_mode="r") for name in meta["shapes"]}
+        for name, texts in meta.get("texts", {}).items():  # a language feature: each row's index into its texts
+            found[name] = np.asarray(texts)[np.asarray(found[name])]
+        return found
     except (OSError, ValueError, KeyError):
         return None
 
@@ -90,7 +103,9 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
             raise UserError(f"dataset {dataset} keeps no simulator states to render from")
         states = np.asarray(data["state"])
     total = len(states)
-    shapes = {f.name: (f.shape, np.dtype(f.dtype)) for f in task.features}
+    shapes = {f.name: (f.shape, np.dtype(f.dtype)) if f.kind != "language" else ((), np.dtype(np.int16))
+              for f in task.features}
+    texts: dict[str, list[str]] = {f.name: [] for f in task.features if f.kind == "language"}
     size = total * sum(int(np.prod(shape)) * dtype.itemsize for shape, dtype in shapes.values())
     if size > MAX_BYTES:
         raise UserError(f"rendering {total} frames of {describe(task.features)} takes {size / 1e9:.1f} GB, over the "
@@ -105,7 +120,7 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     jobs = [(suite.name, states[i:i + CHUNK], i) for i in range(0, total, CHUNK)]
     for first, chunk in imap_unordered(_render_chunk, jobs, workers):
         for name, values in chunk.items():
-            arrays[name][first:first + len(values)] = values
+            arrays[name][first:first + len(values)] = _text_rows(texts[name], values) if name in texts else values
         done += len(next(iter(chunk.values())))
         if on_progress is not None:
             on_progress(done, total)
@@ -114,7 +129,7 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     seconds = time.perf_counter() - start
     meta = {**_meta(suite, task.features, digest), "dataset": dataset.name, "frames": total,
             "seconds": round(seconds, 1), "frames_per_s": round(total / seconds, 1), "workers": workers, "bytes": size,
-            "shapes": {name: list(shape) for name, (shape, _) in shapes.items()}}
+            "shapes": {name: list(shape) for name, (shape, _) in shapes.items()}, **({"texts": texts} if texts else {})}
     (tmp / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
     shutil.rmtree(folder, ignore_errors=True)
     tmp.replace(folder)

@@ -28,10 +28,11 @@ from inspo_bench.frames import demo_frames
 from inspo_bench.policies.base import PolicySpec
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
 from inspo_bench.policies.data import Windows, load_windows
+from inspo_bench.policies.language import vocabulary
 from inspo_bench.policies.neighbours import neighbour_windows
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.vision import EncoderConfig
-from inspo_bench.spec import Scene, SuiteSpec, derive_seed, load_suite
+from inspo_bench.spec import SUITES_DIR, Scene, SuiteSpec, derive_seed, load_suite
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 
@@ -160,16 +161,39 @@ def frozen_features(net: torch.nn.Module, frames: dict[str, torch.Tensor],
     return features
 
 
-def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows) -> dict[str, torch.Tensor]:
+def training_suite(task: str, obs: str) -> str:
+    """The suite a training run observes as and evaluates on: TASK for state, TASK_OBS for another kind, or
+    TASK itself when that suite observes this kind (LIBERO-Spatial's suites are image suites)."""
+    if obs == "state":
+        return task
+    if (SUITES_DIR / f"{task}_{obs}.toml").is_file() or not (SUITES_DIR / f"{task}.toml").is_file():
+        return f"{task}_{obs}"
+    return task if load_suite(task).obs == obs else f"{task}_{obs}"
+
+
+def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows) -> dict[str, Any]:
     """Every dataset row as the suite observes it, per feature (F, *shape): the stored state vectors for a
-    state suite, the re-rendered cache (frames.py) for any other."""
+    state suite, the re-rendered cache (frames.py) for any other; a language feature as its texts (F,)."""
     if suite.obs == "state":
         if len(spec.features) != 1 or windows.obs.shape[-1] != spec.features[0].shape[0]:
             raise UserError(f"dataset {dataset.name} stores {windows.obs.shape[-1]} state values per step; suite "
                             f"'{suite.name}' observes {describe(spec.features)}")
         return {spec.features[0].name: windows.obs}
     rendered = demo_frames(suite, spec.features, dataset, windows.digest)
-    return {name: torch.from_numpy(np.array(array)) for name, array in rendered.items()}
+    return {name: np.asarray(array) if array.dtype.kind == "U" else torch.from_numpy(np.array(array))
+            for name, array in rendered.items()}
+
+
+LANGUAGE_DIM = 32  # an instruction's embedding size
+
+
+def language_config(spec: PolicySpec, frames: dict[str, Any]) -> dict[str, Any]:
+    """The instruction encoders' part of a network config: the words of every training instruction."""
+    names = [f.name for f in spec.features if f.kind == "language"]
+    if not names:
+        return {}
+    return {"language": {"features": names, "vocab": vocabulary(str(t) for n in names for t in set(frames[n])),
+                         "dim": LANGUAGE_DIM}}
 
 
 def vision_config(spec: PolicySpec, encoder: dict[str, Any]) -> dict[str, Any]:
@@ -207,7 +231,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
     options = kind_options(kind_cls, cfg.options)
     if cfg.batch < 1 or cfg.minutes <= 0:
         raise UserError("need --batch >= 1 and --minutes > 0")
-    suite_name = f"{cfg.task}" if cfg.obs == "state" else f"{cfg.task}_{cfg.obs}"
+    suite_name = training_suite(cfg.task, cfg.obs)
     suite = load_suite(suite_name)
     hz = suite.horizons
     dataset = dataset_path(cfg.task, cfg.dataset)
@@ -218,7 +242,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
     states = torch.cat([frames[f.name] for f in spec.features if f.kind == "state"], dim=-1)
     net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": states.shape[-1], "observe": hz.observe,
                "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64,
-               **vision_config(spec, cfg.encoder)}
+               **vision_config(spec, cfg.encoder), **language_config(spec, frames)}
     obs_norm, act_norm = MinMax.fit(states), MinMax.fit(windows.actions)
     policy = kind_cls.untrained(spec, net_cfg, obs_norm, act_norm)
     init: dict[str, Any] | None = None
@@ -245,7 +269,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
         rows = windows.index[idx]
         target = actions[idx] if positives is None else actions[positives[idx]]
-        cond = policy.encode({k: v[rows] for k, v in inputs.items()}, {k: v[rows] for k, v in encoded.items()})
+        obs = {k: v[rows] if torch.is_tensor(v) else v[rows.numpy()] for k, v in inputs.items()}
+        cond = policy.encode(obs, {k: v[rows] for k, v in encoded.items()})
         return policy.loss(cond, target, options)
 
     evals: list[dict[str, float]] = []

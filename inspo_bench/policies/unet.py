@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
+import numpy as np
 import torch
 
 from inspo_bench.errors import UserError
@@ -31,6 +32,12 @@ def spec_of(data: dict[str, Any]) -> PolicySpec:
     cfg = data["config"]
     return PolicySpec((Feature("state", "state", (int(cfg["obs_dim"]),)),), int(cfg["observe"]),
                       int(cfg["predict"]), int(cfg["action_dim"]))
+
+
+def _latest(texts: Any) -> list[str]:
+    """A batch's instructions: a list (one per sample) at run time, or training rows (B, T_o): the last."""
+    array = np.asarray(texts)
+    return [str(t) for t in (array[:, -1] if array.ndim == 2 else array)]
 
 
 class UnetPolicy:
@@ -66,7 +73,8 @@ class UnetPolicy:
         states = [obs[f.name] for f in self.spec.features if f.kind == "state"]
         if states:
             parts.append(self.obs_norm.normalize(torch.cat(states, dim=-1)))
-        texts = [self.net.instructions[f.name](obs[f.name]) for f in self.spec.features if f.kind == "language"]
+        texts = [self.net.instructions[f.name](_latest(obs[f.name])) for f in self.spec.features
+                 if f.kind == "language"]
         return torch.cat([torch.cat(parts, dim=-1).flatten(1), *texts], dim=-1)
 
     def expand(self, cond: torch.Tensor, batch: int) -> torch.Tensor:
