@@ -36,8 +36,17 @@ def cache_root() -> Path:
     return Path(os.environ.get("INSPO_DEMO_FRAMES", "results/cache/demo_frames"))
 
 
-def cache_dir(suite: SuiteSpec, dataset_digest: str) -> Path:
-    return cache_root() / f"{suite.name}-{dataset_digest[:16]}"
+def cache_dir(suite: SuiteSpec, dataset_digest: str, every: int = 1) -> Path:
+    return cache_root() / (f"{suite.name}-{dataset_digest[:16]}" + (f"-every{every}" if every > 1 else ""))
+
+
+def rendered_rows(episode_ends: np.ndarray, every: int) -> np.ndarray:
+    """The dataset rows a cache with `every` holds: each episode's first step and every `every`-th after it
+    (all rows for 1), so windows observing one step can train on the rendered ones alone."""
+    if every < 1:
+        raise UserError(f"--frame-every must be at least 1, got {every}")
+    starts = np.concatenate([[0], episode_ends[:-1]])
+    return np.concatenate([np.arange(a, b, every) for a, b in zip(starts, episode_ends, strict=True)])
 
 
 def _render_chunk(job: tuple[str, np.ndarray, int]) -> tuple[int, dict[str, np.ndarray]]:
@@ -66,9 +75,11 @@ def _meta(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[st
     return {"suite": suite.name, "dataset_sha256": digest, "features": describe(features)}
 
 
-def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[str, np.ndarray] | None:
-    """The cached frames of this suite and dataset (memory-mapped), or None when absent or stale."""
-    folder = cache_dir(suite, digest)
+def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str,
+           every: int = 1) -> dict[str, np.ndarray] | None:
+    """The cached frames of this suite and dataset (memory-mapped), one per rendered row (all rows, or
+    those of `rendered_rows` for `every` > 1), or None when absent or stale."""
+    folder = cache_dir(suite, digest, every)
     try:
         meta = json.loads((folder / "meta.json").read_text())
         if {k: meta.get(k) for k in ("suite", "dataset_sha256", "features")} != _meta(suite, features, digest):
@@ -88,8 +99,9 @@ def check_renderable(suite: SuiteSpec) -> None:
 
 
 def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
-                 on_progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """Render every stored state of `dataset` as `suite` observes it; returns the cache's meta record."""
+                 on_progress: Callable[[int, int], None] | None = None, every: int = 1) -> dict[str, Any]:
+    """Render the stored states of `dataset` (every one, or each episode's every `every`-th) as `suite`
+    observes them; returns the cache's meta record."""
     check_renderable(suite)
     try:
         digest = hashlib.sha256(dataset.read_bytes()).hexdigest()
@@ -101,7 +113,7 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     with np.load(dataset) as data:
         if "state" not in data:
             raise UserError(f"dataset {dataset} keeps no simulator states to render from")
-        states = np.asarray(data["state"])
+        states = np.asarray(data["state"])[rendered_rows(np.asarray(data["episode_ends"]), every)]
     total = len(states)
     shapes = {f.name: (f.shape, np.dtype(f.dtype)) if f.kind != "language" else ((), np.dtype(np.int16))
               for f in task.features}
@@ -109,8 +121,8 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     size = total * sum(int(np.prod(shape)) * dtype.itemsize for shape, dtype in shapes.values())
     if size > MAX_BYTES:
         raise UserError(f"rendering {total} frames of {describe(task.features)} takes {size / 1e9:.1f} GB, over the "
-                        f"{MAX_BYTES / 1e9:.1f} GB cache limit")
-    folder = cache_dir(suite, digest)
+                        f"{MAX_BYTES / 1e9:.1f} GB cache limit (render every K-th step: --frame-every K)")
+    folder = cache_dir(suite, digest, every)
     tmp = folder.with_name(folder.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -127,7 +139,7 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     for array in arrays.values():
         array.flush()
     seconds = time.perf_counter() - start
-    meta = {**_meta(suite, task.features, digest), "dataset": dataset.name, "frames": total,
+    meta = {**_meta(suite, task.features, digest), "dataset": dataset.name, "frames": total, "every": every,
             "seconds": round(seconds, 1), "frames_per_s": round(total / seconds, 1), "workers": workers, "bytes": size,
             "shapes": {name: list(shape) for name, (shape, _) in shapes.items()}, **({"texts": texts} if texts else {})}
     (tmp / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
@@ -137,12 +149,12 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
 
 
 def demo_frames(suite: SuiteSpec, features: Sequence[Feature], dataset: Path, digest: str,
-                workers: int = 2) -> dict[str, np.ndarray]:
-    """The suite's observation of every dataset row, rendered first if the cache lacks it."""
-    found = cached(suite, features, digest)
+                workers: int = 2, every: int = 1) -> dict[str, np.ndarray]:
+    """The suite's observation of the rendered dataset rows, rendered first if the cache lacks them."""
+    found = cached(suite, features, digest, every)
     if found is None:
-        render_demos(suite, dataset, workers)
-        found = cached(suite, features, digest)
+        render_demos(suite, dataset, workers, every=every)
+        found = cached(suite, features, digest, every)
     if found is None:
-        raise UserError(f"rendered demonstration frames in {cache_dir(suite, digest)} could not be read back")
+        raise UserError(f"rendered demonstration frames in {cache_dir(suite, digest, every)} could not be read back")
     return found

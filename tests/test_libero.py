@@ -4,6 +4,7 @@ the trials and their obstacle. Skipped without the extra (libero_gate.py says wh
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from pathlib import Path
 
@@ -161,7 +162,7 @@ def test_a_stored_demonstration_row_renders_in_its_own_tasks_world_what_was_seen
 
 def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructions(cli, isolated: Path) -> None:
     from inspo_bench import demos
-    from inspo_bench.frames import cached
+    from inspo_bench.frames import cached, rendered_rows
     from inspo_bench.policies.checkpoint import load_checkpoint
     from inspo_bench.spec import load_suite
 
@@ -169,16 +170,20 @@ def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructio
     demos.generate("libero_spatial", 2, seed=0, workers=1, out=dataset)  # tasks 0 and 1
     code, _, err = cli("train", "--task", "libero_spatial", "--obs", "image", "--policy", "drifting", "--dataset",
                        str(dataset), "--steps", "2", "--batch", "4", "--dims", "16,32", "--eval-every", "0",
-                       "--final-episodes", "1", "--out", str(isolated / "p.pt"))
+                       "--final-episodes", "1", "--frame-every", "4", "--out", str(isolated / "p.pt"))
     assert code == 0, err
     suite = load_suite("libero_spatial")
-    frames = cached(suite, suite.make_task().features, hashlib.sha256(dataset.read_bytes()).hexdigest())
+    frames = cached(suite, suite.make_task().features, hashlib.sha256(dataset.read_bytes()).hexdigest(), every=4)
     with np.load(dataset) as data:
-        ends, tasks = data["episode_ends"], data["task_index"]
+        ends, tasks, states = data["episode_ends"], data["task_index"], data["state"]
+    rows = rendered_rows(ends, 4)  # each episode's steps 0, 4, 8, ...
+    assert rows[0] == 0 and rows[np.searchsorted(rows, ends[0])] == ends[0] and np.all(np.diff(rows) <= 4)
+    assert frames is not None and frames["agentview_image"].shape == (len(rows), 128, 128, 3)
     infos = libero_env.spatial_tasks()
-    assert frames is not None and frames["agentview_image"].shape == (int(ends[-1]), 128, 128, 3)
-    expected = np.repeat([infos[t].instruction for t in tasks], np.diff(np.concatenate([[0], ends])))
-    assert np.array_equal(frames["instruction"], expected)  # each row's own task's instruction
+    assert np.array_equal(frames["instruction"], [infos[int(states[r, 0])].instruction for r in rows])
+    assert {str(t) for t in frames["instruction"]} == {infos[t].instruction for t in tasks}  # both tasks' words
+    card = json.loads((isolated / "p.card.json").read_text())
+    assert card["data"]["windows"] == len(rows)  # one window per rendered step, none without its frame
     data, _ = load_checkpoint(isolated / "p.pt")
     vocab = data["config"]["language"]["vocab"]
     assert "ramekin" in vocab and "plate" in vocab and data["config"]["language"]["features"] == ["instruction"]

@@ -144,6 +144,8 @@ def train(
                                                        "stage (default 1,1,1; ResNet-18: 2,2,2,2).")] = None,
     keypoints: Annotated[int | None, typer.Option("--keypoints", help="Images: spatial-softmax keypoints "
                                                   "(default 32).")] = None,
+    frame_every: Annotated[int, typer.Option("--frame-every", help="Images: render and train on each episode's "
+                                             "every K-th step only (suites observing one step).")] = 1,
 ) -> None:
     """Train a policy of any kind on the expert demonstrations (EMA weights + card)."""
     from inspo_bench.policies.train import TrainConfig
@@ -156,7 +158,8 @@ def train(
                       down_dims=_integers("--dims", dims) or (), encoder={k: v for k, v in encoder.items() if v},
                       eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
                       seed=seed, init=init, init_encoders=init_encoders,
-                      freeze_encoders=freeze_encoders, command="inspo-bench " + " ".join(cli_app.ARGV))
+                      freeze_encoders=freeze_encoders, frame_every=frame_every,
+                      command="inspo-bench " + " ".join(cli_app.ARGV))
     progress = progress_bar()
     bar = progress.add_task(f"train {policy}", total=steps if steps < 1_000_000 else None, info="")
     last_eval = {"score": float("nan")}
@@ -192,6 +195,8 @@ def render_demos(
     dataset: Annotated[str, typer.Option("--dataset", help="Demonstrations npz (default: the task's shipped one).")]
     = "",
     workers: Annotated[int, typer.Option("--workers", help="Rendering processes.")] = 2,
+    frame_every: Annotated[int, typer.Option("--frame-every", help="Each episode's every K-th step only (as "
+                                             "train --frame-every K reads them).")] = 1,
 ) -> None:
     """Render the demonstrations' stored states as the suite observes them, into the frame cache."""
     from inspo_bench.frames import check_renderable
@@ -208,8 +213,8 @@ def render_demos(
         raise UserError(f"dataset {path} does not exist")
     with progress_bar() as progress:
         bar = progress.add_task(f"render {spec.name}", total=None, info="")
-        meta = render(spec, path, workers, lambda done, total: progress.update(bar, completed=done,
-                                                                                        total=total))
+        meta = render(spec, path, workers, lambda done, total: progress.update(bar, completed=done, total=total),
+                      every=frame_every)
     out.print(f"{meta['frames']} frames of {meta['features']} in {meta['seconds']:.0f} s ({meta['frames_per_s']:.0f} "
               f"frames/s, {workers} workers), {meta['bytes'] / 1e6:.0f} MB")
 

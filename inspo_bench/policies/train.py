@@ -14,7 +14,7 @@ import math
 import statistics
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +24,7 @@ import torch
 from inspo_bench import registry
 from inspo_bench.errors import UserError
 from inspo_bench.features import describe
-from inspo_bench.frames import demo_frames
+from inspo_bench.frames import demo_frames, rendered_rows
 from inspo_bench.policies.base import PolicySpec
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
 from inspo_bench.policies.data import Windows, load_windows
@@ -65,6 +65,7 @@ class TrainConfig:
     init: str = ""  # a checkpoint of the same kind and architecture to continue from (its EMA weights)
     init_encoders: str = ""  # a checkpoint of any kind whose image encoders to start from (same cameras and config)
     freeze_encoders: bool = False  # keep the image encoders as initialized; their outputs are computed once
+    frame_every: int = 1  # images: render (and train on) each episode's every K-th step only (observe = 1)
     command: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -171,15 +172,35 @@ def training_suite(task: str, obs: str) -> str:
     return task if load_suite(task).obs == obs else f"{task}_{obs}"
 
 
-def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows) -> dict[str, Any]:
-    """Every dataset row as the suite observes it, per feature (F, *shape): the stored state vectors for a
-    state suite, the re-rendered cache (frames.py) for any other; a language feature as its texts (F,)."""
+def on_rendered_rows(windows: Windows, dataset: Path, every: int) -> Windows:
+    """The windows whose observation is a rendered row, their rows renumbered as the cache's (frame_every K:
+    each episode's every K-th step, which only a policy observing one step can train on)."""
+    if every == 1:
+        return windows
+    if windows.index.shape[1] != 1:
+        raise UserError(f"--frame-every {every} needs a suite observing one step (observe = 1)")
+    with np.load(dataset) as data:
+        rows = torch.as_tensor(rendered_rows(np.asarray(data["episode_ends"]), every))
+    position = torch.full((len(windows.obs),), -1, dtype=torch.long)
+    position[rows] = torch.arange(len(rows))
+    keep = position[windows.index[:, 0]] >= 0
+    return replace(windows, index=position[windows.index[keep]], actions=windows.actions[keep],
+                   episode=windows.episode[keep])
+
+
+def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows,
+                       every: int = 1) -> dict[str, Any]:
+    """Every dataset row as the suite observes it (or every `every`-th of each episode), per feature
+    (F, *shape): the stored state vectors for a state suite, the re-rendered cache (frames.py) for any other;
+    a language feature as its texts (F,)."""
     if suite.obs == "state":
+        if every != 1:
+            raise UserError("--frame-every is for image suites: a state suite's observations are all stored")
         if len(spec.features) != 1 or windows.obs.shape[-1] != spec.features[0].shape[0]:
             raise UserError(f"dataset {dataset.name} stores {windows.obs.shape[-1]} state values per step; suite "
                             f"'{suite.name}' observes {describe(spec.features)}")
         return {spec.features[0].name: windows.obs}
-    rendered = demo_frames(suite, spec.features, dataset, windows.digest)
+    rendered = demo_frames(suite, spec.features, dataset, windows.digest, every=every)
     return {name: np.asarray(array) if array.dtype.kind == "U" else torch.from_numpy(np.array(array))
             for name, array in rendered.items()}
 
@@ -238,7 +259,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
     windows = load_windows(dataset, hz.observe, hz.predict)
     torch.manual_seed(cfg.seed)
     spec = PolicySpec(suite.make_task().features, hz.observe, hz.predict, windows.actions.shape[-1])
-    frames = observation_frames(suite, spec, dataset, windows)
+    frames = observation_frames(suite, spec, dataset, windows, cfg.frame_every)
+    windows = on_rendered_rows(windows, dataset, cfg.frame_every)
     states = torch.cat([frames[f.name] for f in spec.features if f.kind == "state"], dim=-1)
     net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": states.shape[-1], "observe": hz.observe,
                "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64,
