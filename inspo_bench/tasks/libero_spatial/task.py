@@ -55,7 +55,7 @@ class LiberoSpatialTask(ArmTask):
             raise UserError("libero_spatial: [options.obstacle] needs radius > 0, amplitude >= 0, period > 0")
         self.render_obstacle = bool(render_obstacle)
         self.tasks: tuple[TaskInfo, ...] = spatial_tasks()
-        self.worlds: dict[int, LiberoSim] = {}  # built on first use: ~15 s each
+        self.worlds: dict[int, LiberoSim] = {}  # built on first use: 1-4 s each here (the first loads the assets)
         self.cameras: dict[int, cameras.LiberoCameras] = {}
         self.info = self.tasks[0]
         super().__init__("libero_spatial", None, ObstaclePath(self.radius, PARKED), horizon)
