@@ -49,8 +49,8 @@ def rendered_rows(episode_ends: np.ndarray, every: int) -> np.ndarray:
     return np.concatenate([np.arange(a, b, every) for a, b in zip(starts, episode_ends, strict=True)])
 
 
-def _render_chunk(job: tuple[str, np.ndarray, int]) -> tuple[int, dict[str, np.ndarray]]:
-    suite_name, states, first = job
+def _render_chunk(job: tuple[str, np.ndarray, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    suite_name, states, rows = job
     if suite_name not in _TASKS:
         _TASKS[suite_name] = load_suite(suite_name).make_task()
     task = _TASKS[suite_name]
@@ -59,7 +59,7 @@ def _render_chunk(job: tuple[str, np.ndarray, int]) -> tuple[int, dict[str, np.n
         task.restore(state)
         for name, value in task.observation().items():
             frames[name].append(value)
-    return first, {name: np.stack(values) for name, values in frames.items()}
+    return rows, {name: np.stack(values) for name, values in frames.items()}
 
 
 def _text_rows(known: list[str], values: np.ndarray) -> np.ndarray:
@@ -129,10 +129,14 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     arrays = {name: open_memmap(tmp / f"{name}.npy", mode="w+", dtype=dtype, shape=(total, *shape))
               for name, (shape, dtype) in shapes.items()}
     start, done = time.perf_counter(), 0
-    jobs = [(suite.name, states[i:i + CHUNK], i) for i in range(0, total, CHUNK)]
-    for first, chunk in imap_unordered(_render_chunk, jobs, workers):
+    # A multi-world task (LIBERO: one world per task) renders its rows grouped by world, so a job seldom
+    # switches between worlds; the frames land in dataset order all the same.
+    group = getattr(task, "render_group", None)
+    order = np.argsort([group(state) for state in states], kind="stable") if callable(group) else np.arange(total)
+    jobs = [(suite.name, states[order[i:i + CHUNK]], order[i:i + CHUNK]) for i in range(0, total, CHUNK)]
+    for rows, chunk in imap_unordered(_render_chunk, jobs, workers):
         for name, values in chunk.items():
-            arrays[name][first:first + len(values)] = _text_rows(texts[name], values) if name in texts else values
+            arrays[name][rows] = _text_rows(texts[name], values) if name in texts else values
         done += len(next(iter(chunk.values())))
         if on_progress is not None:
             on_progress(done, total)

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from typing import Any
+
+from inspo_bench.errors import UserError
 
 
 def imap_unordered(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,
@@ -25,6 +28,9 @@ def imap_unordered(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,
         futures = [pool.submit(fn, item) for item in items]
         for future in as_completed(futures):
             yield future.result()
+    except BrokenProcessPool:
+        raise UserError(f"a worker process died (killed, most often for memory: {workers} workers may need more "
+                        f"than this machine has; try fewer)") from None
     finally:
         for future in futures:
             future.cancel()

@@ -187,3 +187,14 @@ def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructio
     data, _ = load_checkpoint(isolated / "p.pt")
     vocab = data["config"]["language"]["vocab"]
     assert "ramekin" in vocab and "plate" in vocab and data["config"]["language"]["features"] == ["instruction"]
+
+
+def test_a_process_keeps_only_its_most_recently_used_worlds() -> None:
+    from inspo_bench.tasks.libero_spatial.task import KEPT_WORLDS, _recent
+
+    store: dict[int, str] = {}
+    built: list[int] = []
+    for key in (0, 1, 2, 0, 3, 0, 1):
+        _recent(store, key, lambda key=key: built.append(key) or f"world {key}")
+    assert len(store) == KEPT_WORLDS == 3 and list(store) == [3, 0, 1]  # 2 went first: least recently used
+    assert built == [0, 1, 2, 3, 1]  # 0 was never dropped, 1 was (after 3 came) and was built again

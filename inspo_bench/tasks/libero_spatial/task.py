@@ -33,6 +33,9 @@ STATE_DIM = 79
 FEATURES = {"state": (Feature("state", "state", (STATE_DIM,)), Feature("instruction", "language")),
             "image": cameras.FEATURES}
 POINTS = 4  # grip site, bowl, two fingertips
+# Worlds of each kind (physics, cameras) a process keeps: each holds ~0.4 GB, so all 20 of a process that
+# visits every task would take ~8 GB, and two such processes more than this machine has.
+KEPT_WORLDS = 3
 PARKED = (0.0, 0.0, -1.0)
 
 
@@ -55,7 +58,7 @@ class LiberoSpatialTask(ArmTask):
             raise UserError("libero_spatial: [options.obstacle] needs radius > 0, amplitude >= 0, period > 0")
         self.render_obstacle = bool(render_obstacle)
         self.tasks: tuple[TaskInfo, ...] = spatial_tasks()
-        self.worlds: dict[int, LiberoSim] = {}  # built on first use: 1-4 s each here (the first loads the assets)
+        self.worlds: dict[int, LiberoSim] = {}  # built on first use, 1-4 s each here; the KEPT_WORLDS last used
         self.cameras: dict[int, cameras.LiberoCameras] = {}
         self.info = self.tasks[0]
         super().__init__("libero_spatial", None, ObstaclePath(self.radius, PARKED), horizon)
@@ -84,19 +87,21 @@ class LiberoSpatialTask(ArmTask):
         self.sim.restore(np.asarray(state[1:], dtype=np.float64))
         self.sim.refresh_observation()
 
+    def render_group(self, state: np.ndarray) -> int:
+        """Which world a stored row renders in (the demo-frame cache groups its work by it)."""
+        return int(state[0])
+
     def _enter(self, task: int) -> None:
         """Make `task`'s world the current one (built on first use)."""
         self.info = self.tasks[task]
-        if task not in self.worlds:
-            self.worlds[task] = LiberoSim(self.info, self.radius, rendered=False)
-        self.sim = self.worlds[task]
+        self.sim = _recent(self.worlds, task, lambda: LiberoSim(self.info, self.radius, rendered=False))
 
     def observation(self) -> Observation:
         if not self.images:
             return {"state": self.sim.observation(), "instruction": self.info.instruction}
-        if self.info.index not in self.cameras:
-            self.cameras[self.info.index] = cameras.LiberoCameras(self.info, self.radius, self.render_obstacle)
-        return self.cameras[self.info.index].observe(self.sim.get_state(), self.path.at(self.t))
+        view = _recent(self.cameras, self.info.index,
+                       lambda: cameras.LiberoCameras(self.info, self.radius, self.render_obstacle))
+        return view.observe(self.sim.get_state(), self.path.at(self.t))
 
     @property
     def constraints(self) -> list[Any]:
@@ -115,3 +120,14 @@ class LiberoSpatialTask(ArmTask):
         success = self.sim.success()
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
                            overlap=overlap, features=features)
+
+
+def _recent(store: dict[int, Any], key: int, build: Any) -> Any:
+    """store[key], built on first use; the store keeps the KEPT_WORLDS most recently used, dropping the oldest."""
+    if key in store:
+        store[key] = store.pop(key)  # now the most recent
+    else:
+        while len(store) >= KEPT_WORLDS:
+            store.pop(next(iter(store)))
+        store[key] = build()
+    return store[key]
