@@ -37,8 +37,11 @@ class OffscreenRenderers:
         return self.renderers[size]
 
     def close(self) -> None:
+        """Free the renderers' GL buffers now (also what runs at exit); the object can then be collected."""
         for renderer in self.renderers.values():
             renderer.close()
+        self.renderers.clear()
+        atexit.unregister(self.close)
         self.renderers.clear()
 
 

@@ -42,5 +42,9 @@ class LiberoCameras:
                 **{name: np.asarray(self.sim.obs[name], dtype=np.float32) for name, _ in PROPRIO},
                 "instruction": self.task.instruction}
 
+    def close(self) -> None:
+        """Free the renderers (a process that drops this world gets their memory back)."""
+        self.renderers.close()
+
     def render(self, camera: str, groups: dict[int, int] | None = None) -> np.ndarray:
         return policy_frame(self.renderers, self.sim.env.sim.data._data, camera, SIZE, groups)

@@ -11,6 +11,7 @@ future centres. The sphere has no physical effect; whether the policy's cameras 
 
 from __future__ import annotations
 
+import gc
 from typing import Any
 
 import numpy as np
@@ -33,8 +34,9 @@ STATE_DIM = 79
 FEATURES = {"state": (Feature("state", "state", (STATE_DIM,)), Feature("instruction", "language")),
             "image": cameras.FEATURES}
 POINTS = 4  # grip site, bowl, two fingertips
-# Worlds of each kind (physics, cameras) a process keeps: each holds ~0.4 GB, so all 20 of a process that
-# visits every task would take ~8 GB, and two such processes more than this machine has.
+# Worlds of each kind (physics, cameras) a process keeps: a task's pair holds ~1.2 GB here, so a process that
+# visits every task would hold ~12 GB, and two such processes more than this machine has. Dropped pairs are
+# freed (measured: one row of each of 7 tasks rendered in turn, 5.6 GB from the third task on).
 KEPT_WORLDS = 3
 PARKED = (0.0, 0.0, -1.0)
 
@@ -128,6 +130,10 @@ def _recent(store: dict[int, Any], key: int, build: Any) -> Any:
         store[key] = store.pop(key)  # now the most recent
     else:
         while len(store) >= KEPT_WORLDS:
-            store.pop(next(iter(store)))
+            dropped = store.pop(next(iter(store)))
+            if callable(getattr(dropped, "close", None)):
+                dropped.close()  # a camera world's renderers
+            del dropped
+            gc.collect()  # robosuite's environments hold reference cycles: without this a dropped world stays
         store[key] = build()
     return store[key]
