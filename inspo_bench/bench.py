@@ -257,9 +257,10 @@ def state_twin(suite: SuiteSpec) -> SuiteSpec | None:
     if suite.obs == "state" or twin == suite.name:
         return None
     try:
-        return load_suite(twin)
+        found = load_suite(twin)
     except UserError:
         return None
+    return found if found.obs == "state" else None
 
 
 @dataclass

@@ -151,7 +151,7 @@ def test_the_table_sets_state_and_image_columns_side_by_side(cli) -> None:
     code, md, _ = cli("table", "--suite", "pusht", "--format", "markdown")
     assert code == 0
     blocks = md.strip().split("\n\n")
-    assert blocks[0] == "**pusht: state | image**"
+    assert blocks[0] == "**pusht: State | Image**"
     header = blocks[1].splitlines()[0]
     assert header.startswith("| Method | NFE | Param. | State Score | State CR% |") and "| Image Score |" in header
     rows = blocks[1].splitlines()[2:]
@@ -209,3 +209,15 @@ def test_an_image_suite_is_benchmarked_against_its_state_twin() -> None:
     assert state_twin(load_suite("can_image")).name == "can"
     assert state_twin(load_suite("pusht")) is None
     assert paper_table("pusht_image") == "pusht" and paper_table("smoke") == "smoke"
+    assert state_twin(load_suite("libero_spatial_rendered")) is None  # its twin observes images too
+
+
+def test_a_rendered_suite_is_the_second_column_group_of_its_base_suites_table() -> None:
+    from inspo_bench.report.tables import column_groups, paper_table, table_suites
+
+    assert paper_table("libero_spatial_rendered") == "libero_spatial"
+    assert "libero_spatial_rendered" in table_suites("libero_spatial")
+    assert column_groups("libero_spatial", {"libero_spatial", "libero_spatial_rendered"}) == [
+        ("libero_spatial", "Not Rendered"), ("libero_spatial_rendered", "Rendered")]
+    assert column_groups("can", {"can", "can_image"}) == [("can", "State"), ("can_image", "Image")]
+    assert column_groups("can", {"can"}) == []

@@ -56,14 +56,15 @@ def table(
 
 
 def _render_paper(name: str, scene_set: str, group: Any, fmt: str) -> str:
-    """The State | Image table of one paper table and scene set, when both have runs ('' otherwise)."""
+    """One paper table and scene set in its two column groups (State | Image, or Not Rendered | Rendered), when
+    both have runs ('' otherwise)."""
     from inspo_bench.report import tables
 
     paired = tables.side_by_side(group, tables.score_label(group["task"].iloc[0]))
     if paired is None:
         return ""
-    kinds = " | ".join(k for k in tables.OBS_GROUPS if k in set(group["obs"]))
-    title = f"{name}: {kinds}" + ("" if scene_set == "frozen" else f" ({scene_set})")
+    labels = " | ".join(label for _, label in tables.column_groups(name, set(group["suite"])))
+    title = f"{name}: {labels}" + ("" if scene_set == "frozen" else f" ({scene_set})")
     return _emit(title, *paired, fmt, titled=True)
 
 

@@ -23,7 +23,9 @@ from inspo_bench.report.planning import plan_summary
 from inspo_bench.steer.config import declared
 
 FORMATS = ("rich", "markdown", "latex", "csv")
-OBS_GROUPS = ("state", "image")  # the paper's column groups, in its order
+# A paper table's two column groups: the twin suite's name suffix, the base suite's label and the twin's
+# (`pusht` | `pusht_image`: State | Image; `libero_spatial` | `libero_spatial_rendered`: Not Rendered | Rendered).
+COLUMN_GROUPS = (("image", "State", "Image"), ("rendered", "Not Rendered", "Rendered"))
 PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps",
                 "held_steps")
 COLUMN_SETS = ("planner",)  # `table --columns planner`: what the planner did, from the per-step records
@@ -130,15 +132,23 @@ def _median(per_episode: pd.Series) -> float:
 
 def table_suites(suite: str) -> list[str]:
     """The suites one paper table covers: `pusht` is the State columns and `pusht_image` the Image ones."""
-    return [suite, *(f"{suite}_{kind}" for kind in OBS_GROUPS if kind != "state")]
+    return [suite, *(f"{suite}_{suffix}" for suffix, _, _ in COLUMN_GROUPS)]
 
 
 def paper_table(suite: str) -> str:
-    """The paper table a suite's rows belong to: its name without an observation suffix (`pusht_image` -> `pusht`)."""
-    for kind in OBS_GROUPS:
-        if kind != "state" and suite.endswith(f"_{kind}"):
-            return suite[: -len(kind) - 1]
+    """The paper table a suite's rows belong to: its name without a column-group suffix (`pusht_image` -> `pusht`)."""
+    for suffix, _, _ in COLUMN_GROUPS:
+        if suite.endswith(f"_{suffix}"):
+            return suite[: -len(suffix) - 1]
     return suite
+
+
+def column_groups(table: str, suites: set[str]) -> list[tuple[str, str]]:
+    """(suite, label) of the paper table's two column groups, in the paper's order; [] unless both have rows."""
+    for suffix, base, twin in COLUMN_GROUPS:
+        if table in suites and f"{table}_{suffix}" in suites:
+            return [(table, base), (f"{table}_{suffix}", twin)]
+    return []
 
 
 def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -297,24 +307,26 @@ def display_rows(frame: pd.DataFrame, score_label: str,
 
 
 def side_by_side(frame: pd.DataFrame, score_label: str) -> tuple[list[str], list[list[str]]] | None:
-    """The paper's layout for one task and scene set: Method, NFE, Param., then Score, CR%, Time and Viol. per
-    observation kind (State | Image), each row's nominal in parentheses; None unless two kinds have runs.
-    Rows at the suite's default settings only (a variant, e.g. `max_radius=0`, stays in the detailed tables)."""
-    kinds = [k for k in OBS_GROUPS if k in set(frame["obs"])]
-    if len(kinds) < 2:
+    """The paper's layout for one table and scene set: Method, NFE, Param., then Score, CR%, Time and Viol. per
+    column group (State | Image, or Not Rendered | Rendered), each row's nominal in parentheses; None unless
+    both groups have runs. Rows at the suite's default settings only (a variant, e.g. `max_radius=0`, stays in
+    the detailed tables)."""
+    groups = column_groups(str(frame["table"].iloc[0]), set(frame["suite"]))
+    if not groups:
         return None
     frame = frame[frame["variant_default"].astype(bool)]
     keys = ("method", "nfe", "param_base")
-    header = ["Method", "NFE", "Param."] + [f"{k.title()} {col}" for k in kinds
+    header = ["Method", "NFE", "Param."] + [f"{label} {col}" for _, label in groups
                                              for col in (score_label, "CR%", "Time [s]", "Viol.")]
     cells: dict[tuple[Any, ...], dict[str, tuple[int, list[str]]]] = {}
     for _, r in frame.iterrows():
         score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
         found = cells.setdefault(tuple(r[k] for k in keys), {})
-        if r["obs"] not in found or found[r["obs"]][0] < r["run_id"]:  # the newest run of a setting
+        if r["suite"] not in found or found[r["suite"]][0] < r["run_id"]:  # the newest run of a setting
             time_cell = f"{r['time_mean']:.3f} ± {r['time_std']:.3f}"
-            found[r["obs"]] = (int(r["run_id"]), [score, f"{r['cr']:.0f}", time_cell, f"{r['viol']:.2f}"])
-    body = [[str(v) for v in key] + [c for k in kinds for c in (found[k][1] if k in found else ["--"] * 4)]
+            found[r["suite"]] = (int(r["run_id"]), [score, f"{r['cr']:.0f}", time_cell, f"{r['viol']:.2f}"])
+    body = [[str(v) for v in key] + [c for suite, _ in groups for c in (found[suite][1] if suite in found
+                                                                        else ["--"] * 4)]
             for key, found in cells.items()]
     return header, body
 
