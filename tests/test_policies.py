@@ -133,6 +133,19 @@ class _RecordingGuide:
         return grad
 
 
+def test_the_unet_takes_a_chunk_its_halvings_do_not_divide_padded_with_its_last_action() -> None:
+    from inspo_bench.policies.nets import ConditionalUnet1D
+
+    torch.manual_seed(0)
+    net = ConditionalUnet1D(7, 4, (16, 32, 64), step_embed_dim=16).eval()  # two halvings: lengths of 4k pass
+    x, t, cond = torch.randn(3, 10, 7), torch.zeros(3), torch.randn(3, 4)
+    out = net(x, t, cond)
+    assert out.shape == (3, 10, 7)
+    padded = torch.cat([x, x[:, -1:].expand(3, 2, 7)], dim=1)  # LIBERO's 10 is run as 12, the last action twice
+    assert torch.allclose(out, net(padded, t, cond)[:, :10], atol=1e-6)
+    assert net(torch.randn(3, 16, 7), t, cond).shape == (3, 16, 7)
+
+
 def test_schedule_matches_squaredcos_cap_v2() -> None:
     betas = squaredcos_cap_v2(100)
     assert betas.shape == (100,) and betas[0] < 1e-3 and betas.max() <= 0.999

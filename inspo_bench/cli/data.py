@@ -137,7 +137,7 @@ def train(
     freeze_encoders: Annotated[bool, typer.Option("--freeze-encoders", help="Images: keep the --init-encoders "
                                                   "weights fixed.")] = False,
     crop: Annotated[int | None, typer.Option("--crop", help="Images: random-crop side in training, centre crop at "
-                                             "run time (default 84 of 96 px, 76 of 84).")] = None,
+                                             "run time (default 84 of 96 px, 76 of 84, 112 of 128).")] = None,
     encoder_widths: Annotated[str | None, typer.Option("--encoder-widths", help="Images: ResNet stage widths "
                                                        "(default 32,64,128; ResNet-18: 64,128,256,512).")] = None,
     encoder_blocks: Annotated[str | None, typer.Option("--encoder-blocks", help="Images: residual blocks per "

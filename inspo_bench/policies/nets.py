@@ -79,7 +79,10 @@ class ConditionalUnet1D(nn.Module):
 
     def forward(self, x: torch.Tensor, timestep: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         film = torch.cat([self.step_embed(timestep), cond], dim=-1)
-        h = x.transpose(1, 2)
+        # Each downsampling halves the chunk: one whose length the halvings do not divide (LIBERO's 10) is
+        # padded with its last action and cropped again (a length they divide is left as it is).
+        length, pad = x.shape[1], -x.shape[1] % 2 ** (len(self.down) - 1)
+        h = nn.functional.pad(x.transpose(1, 2), (0, pad), mode="replicate") if pad else x.transpose(1, 2)
         skips = []
         for block1, block2, downsample in self.down:
             h = block2(block1(h, film), film)
@@ -90,4 +93,4 @@ class ConditionalUnet1D(nn.Module):
         for block1, block2, upsample in self.up:
             h = torch.cat([h, skips.pop()], dim=1)
             h = upsample(block2(block1(h, film), film))
-        return self.head(h).transpose(1, 2)
+        return self.head(h)[..., :length].transpose(1, 2)

@@ -42,7 +42,9 @@ def dataset_path(task: str, given: str = "") -> Path:
     return Path(given) if given else DATA_DIR / f"{task}_demos.npz"
 
 
-DEFAULT_CROP = {96: 84, 84: 76}  # image side -> random-crop side: Diffusion Policy's Push-T, robomimic's 84 px
+# Image side -> random-crop side: Diffusion Policy's 84 of 96 (Push-T), robomimic's 76 of 84 (Can), and
+# LIBERO's 128 px at Diffusion Policy's ratio.
+DEFAULT_CROP = {96: 84, 84: 76, 128: 112}
 
 
 @dataclass
