@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: libero-data policies-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: libero-data policies-libero paper-libero policies-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -103,6 +103,35 @@ libero-data: install-libero
 	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --workers 2 --out $(LIBERO_DEMOS)
 	$(PY) -m inspo_bench.tasks.arm.rollout libero_spatial $(LIBERO_DEMOS)
 	$(BENCH) scenes libero_spatial --seed 0 --n 50 --workers 2 --format json > suites/libero_spatial_scenes.json
+
+# Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,593 frames,
+# 1.8 GB), the Drifting policy end to end, then its flow-matching twin on the Drifting policy's image
+# encoders, frozen (their features computed once).
+LIBERO_TRAIN := --task libero_spatial --obs image --dataset $(LIBERO_DEMOS) --frame-every 4
+policies-libero: install-libero
+	$(BENCH) render-demos --suite libero_spatial --dataset $(LIBERO_DEMOS) --frame-every 4 --workers 2
+	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 65 --eval-every 0 --final-episodes 5 \
+	  > results/logs/train_libero_drifting.log 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 20 --eval-every 0 --final-episodes 5 \
+	  --init-encoders inspo_bench/checkpoints/libero_spatial_drifting.pt --freeze-encoders \
+	  > results/logs/train_libero_flow.log 2>&1
+
+# Table IV: every method on the 50 LIBERO-Spatial trials, the sphere not drawn and drawn into the images;
+# `table --suite libero_spatial` shows Not Rendered | Rendered side by side.
+LIBERO_GUIDED_W ?= 1,10,100
+paper-libero: install-libero
+	for s in libero_spatial libero_spatial_rendered; do \
+	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 --nominal && \
+	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer inspo --np 8 --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer none --policy flow --workers 2 --nominal && \
+	  $(BENCH) run --suite $$s --steerer none --policy flow --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer guided --policy flow --nfe 10 --w $(LIBERO_GUIDED_W) --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer best_of_n --n 32 --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer projection --workers 2 && \
+	  $(BENCH) run --suite $$s --steerer inspo --np 16,32 --workers 2 || exit 1; done
+	$(BENCH) table --suite libero_spatial --out results/libero_table.md
+	$(BENCH) table --suite libero_spatial --format latex --out results/libero_table.tex
 
 # Lift (robosuite, Table III): the paper's 55 expert demonstrations, the rollout fit, and the 50 frozen
 # trials (suite lift plays the first 10, lift50 all 50).

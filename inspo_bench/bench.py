@@ -29,7 +29,7 @@ from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, SuiteSpec, load_suite
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.inspo import InspoSteerer
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker
+from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, default_policy, init_worker, play_in_worker
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ class Method:
         """Whether the suite ships this method's policy (a suite without a diffusion policy skips its rows)."""
         from inspo_bench import registry
 
-        return (self.run.policy or registry.steerer_class(self.run.steerer).default_policy) in suite.policies
+        return (self.run.policy or default_policy(registry.steerer_class(self.run.steerer), suite)) in suite.policies
 
 
 def method(label: str, steerer: str, params: dict[str, Any] | None = None, policy: str | None = None,

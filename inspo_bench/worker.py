@@ -35,6 +35,13 @@ class Recipe:
     nfe: int | None = None  # multi-step policies: sampler steps
 
 
+def default_policy(steerer: Any, suite: SuiteSpec) -> str:
+    """The policy a steerer runs when no --policy is given: its default, or the first of its alternatives that
+    the suite ships where it ships no default (guided steers a flow policy on a suite without diffusion)."""
+    names = (steerer.default_policy, *getattr(steerer, "alternative_policies", ()))
+    return next((name for name in names if name in suite.policies), steerer.default_policy)
+
+
 def make_steerer(name: str, suite: SuiteSpec, params: dict[str, Any]) -> Any:
     """The steerer with the suite's defaults for it, overridden by `params`."""
     steerer_cls = registry.steerer_class(name)
@@ -62,7 +69,7 @@ class Worker:
         self.recipe = recipe
         self.suite = load_suite(recipe.suite_path)
         self.steerer = make_steerer(recipe.steerer, self.suite, recipe.params)
-        self.policy_name = recipe.policy or self.steerer.default_policy
+        self.policy_name = recipe.policy or default_policy(self.steerer, self.suite)
         self.policy = make_policy(self.policy_name, self.suite, recipe.nfe)
         self.task = self.suite.make_task()
         hz = self.suite.horizons

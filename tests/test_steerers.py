@@ -208,3 +208,21 @@ def test_max_radius_keeps_every_particle_finite_where_plain_descent_runs_to_inf(
     assert not runaway < 1e6 and info["held_back"] == 0  # a million noise radii out, or Inf
     kept, info = farthest(InspoSteerer(np=8, kmin=20, kmax=20, eta=1e3))
     assert kept <= 1000.0 and info["held_back"] > 0 and info["nonfinite"] == 0
+
+
+def test_guided_steers_a_flow_policy_where_a_suite_ships_no_diffusion_and_says_so_in_its_label() -> None:
+    from types import SimpleNamespace
+
+    from inspo_bench.report.tables import method_label
+    from inspo_bench.steer.guided import GuidedSteerer
+    from inspo_bench.worker import default_policy
+
+    def ships(*names: str) -> SimpleNamespace:
+        return SimpleNamespace(policies={name: f"{name}.pt" for name in names})
+
+    assert default_policy(GuidedSteerer, ships("drifting", "diffusion", "flow")) == "diffusion"
+    assert default_policy(GuidedSteerer, ships("drifting", "flow")) == "flow"
+    assert default_policy(GuidedSteerer, ships("drifting")) == "diffusion"  # the missing-policy error names this
+    assert method_label("guided", "flow") == "Guided Flow"
+    assert method_label("guided", "diffusion") == "Guided Diffusion"
+    assert method_label("none", "flow") == "Flow Policy"

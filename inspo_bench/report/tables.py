@@ -91,12 +91,12 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 
 def method_label(steerer: str, policy: str) -> str:
-    """The steerer's label; an unsteered row is named after its policy ("Drifting Policy")."""
+    """The steerer's label, naming the policy where it says {policy} ("Guided Flow"); an unsteered row is named
+    after its policy ("Drifting Policy")."""
     found = steerer_info(steerer)
     label = getattr(found, "label", steerer)
-    if label == "Policy":
-        return f"{policy.split(':')[-1].replace('_', ' ').title()} Policy"
-    return label
+    name = policy.split(':')[-1].replace('_', ' ').title()
+    return f"{name} Policy" if label == "Policy" else label.format(policy=name)
 
 
 def format_param(name: str, value: Any) -> str:

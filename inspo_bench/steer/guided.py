@@ -41,9 +41,10 @@ class CostGuide:
 
 class GuidedSteerer(ConfiguredSteerer):
     name = "guided"
-    label = "Guided Diffusion"
+    label = "Guided {policy}"
     order = 1
     default_policy = "diffusion"
+    alternative_policies = ("flow",)  # where a suite ships no diffusion policy (LIBERO-Spatial's flow matching)
     Config = GuidedConfig
 
     def plan(self, ctx: PlanContext) -> Plan:
