@@ -36,17 +36,24 @@ from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, default_policy, 
 class Method:
     """A labelled row of the comparison: its worker's Recipe on whichever suite is benchmarked."""
 
-    label: str
+    label: str  # may name the policy it runs: "Guided {policy} (10 NFE)"
     run: Recipe  # its suite_path is filled in per suite
 
     def recipe(self, suite_path: str) -> Recipe:
         return dataclasses.replace(self.run, suite_path=suite_path)
 
-    def available(self, suite: SuiteSpec) -> bool:
-        """Whether the suite ships this method's policy (a suite without a diffusion policy skips its rows)."""
+    def policy(self, suite: SuiteSpec) -> str:
         from inspo_bench import registry
 
-        return (self.run.policy or default_policy(registry.steerer_class(self.run.steerer), suite)) in suite.policies
+        return self.run.policy or default_policy(registry.steerer_class(self.run.steerer), suite)
+
+    def available(self, suite: SuiteSpec) -> bool:
+        """Whether the suite ships this method's policy (a suite without a diffusion policy skips its rows)."""
+        return self.policy(suite) in suite.policies
+
+    def on(self, suite: SuiteSpec) -> Method:
+        """The method as run on the suite: its label names the policy it steers there."""
+        return dataclasses.replace(self, label=self.label.format(policy=self.policy(suite)))
 
 
 def method(label: str, steerer: str, params: dict[str, Any] | None = None, policy: str | None = None,
@@ -62,8 +69,9 @@ def default_methods(np_: int) -> list[Method]:
     return [
         method("Drifting (1 NFE)", "none", policy="drifting"),
         method("Diffusion Policy (100 NFE)", "none", policy="diffusion", nfe=100),
-        method("Guided diffusion (10 NFE)", "guided", nfe=10),
-        method("Guided diffusion (100 NFE)", "guided", nfe=100),
+        method("Flow matching (10 NFE)", "none", policy="flow", nfe=10),
+        method("Guided {policy} (10 NFE)", "guided", nfe=10),
+        method("Guided {policy} (100 NFE)", "guided", nfe=100),
         method("Best-of-N (N=32)", "best_of_n"),
         method("Action projection (OSQP)", "projection"),
         method(inspo_label(np_), "inspo", {"np": np_}),
@@ -352,7 +360,8 @@ class BenchReport:
         """INSPO's median over each reference's median, all from this one run."""
         ours = self.inspo.timing.median
         refs = {"guided-10": "Guided diffusion (10", "guided-100": "Guided diffusion (100",
-                "diffusion-100": "Diffusion Policy", "drifting": "Drifting"}
+                "diffusion-100": "Diffusion Policy", "drifting": "Drifting",
+                "guided-flow-10": "Guided flow (10", "flow-10": "Flow matching"}
         return {f"INSPO / {name}": ours / m for name, start in refs.items()
                 if (m := self.median(start)) is not None}
 
@@ -371,7 +380,8 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
     try:
         on_stage(f"recording {config.scenes} episodes")
         episodes = record(suite_path, config.scenes, config.steps)
-        runs = {m.label: MethodRun(suite_path, m) for m in bench_methods(config) if m.available(suite)}
+        runs = {m.label: MethodRun(suite_path, m) for m in (m.on(suite) for m in bench_methods(config))
+                if m.available(suite)}
         probes = {n: PassProbe(suite_path, n) for n in sorted({*config.np_sweep, config.np})}
         timed = [(label, item, episodes) for label, item in
                  [*runs.items(), *((f"INSPO passes alone, Np={n}", p) for n, p in probes.items())]]
@@ -401,7 +411,7 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
             rates.append(throughput(suite_path, method("INSPO", "inspo", {"np": config.np}), scenes, workers))
     finally:
         torch.set_num_threads(previous_threads)
-    latency = [runs[m.label].timing for m in default_methods(config.np) if m.label in runs]
+    latency = [runs[m.on(suite).label].timing for m in default_methods(config.np) if m.on(suite).label in runs]
     once = None if twin is None else EncodeOnce(twin.name, FIXED_ITERATIONS, encode_once["image"].timing,
                                                 encode_once["state"].timing, encode_once["encoder"].ms)
     return BenchReport(config, machine(config.threads), latency, scaling[config.np],
@@ -420,8 +430,9 @@ def bench_methods(config: BenchConfig) -> list[Method]:
 
 def stage_count(config: BenchConfig) -> int:
     """How many times run_benchmark calls on_stage (for a progress bar)."""
-    twin = state_twin(load_suite(config.suite)) is not None
-    per_rep = len(bench_methods(config)) + len({*config.np_sweep, config.np}) + 3 * twin
+    suite = load_suite(config.suite)
+    twin = state_twin(suite) is not None
+    per_rep = sum(m.available(suite) for m in bench_methods(config)) + len({*config.np_sweep, config.np}) + 3 * twin
     return 1 + twin + config.reps * per_rep + len(config.workers)
 
 

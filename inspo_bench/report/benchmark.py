@@ -110,7 +110,7 @@ def plot(report: BenchReport, path: Path) -> Path:
     left.plot(nps, [s.timing.median for s in report.scaling], "o-", label="INSPO median")
     left.plot(nps, [s.timing.p90 for s in report.scaling], "o--", label="INSPO p90")
     left.plot(nps, [s.limit for s in report.scaling], "s:", label="limit (network passes alone)")
-    for label, style in (("Guided diffusion (10", "C3"), ("Guided diffusion (100", "C4")):
+    for label, style in (("Guided diffusion (10", "C3"), ("Guided diffusion (100", "C4"), ("Guided flow (10", "C5")):
         median = report.median(label)
         if median is not None:
             left.axhline(median, color=style, lw=1, label=f"{label.split('(')[0].strip()} {label.split('(')[1]} NFE")
