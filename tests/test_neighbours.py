@@ -23,3 +23,20 @@ def test_more_positives_than_other_episodes_repeat_the_window_itself() -> None:
     chosen = neighbour_windows(torch.arange(4.0)[:, None], episode, 4)
     assert chosen[0].tolist() == [0, 2, 0, 0]
     assert neighbour_windows(torch.arange(4.0)[:, None], episode, 1).tolist() == [[0], [1], [2], [3]]
+
+
+def test_pooled_positives_come_from_demonstrations_of_the_same_instruction() -> None:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from inspo_bench.policies.train import pooled_positives
+
+    # four episodes through the same states (LIBERO's tasks all start at one arm pose), two instructions
+    states = torch.zeros(8, 3)
+    windows = SimpleNamespace(index=torch.arange(8)[:, None], episode=torch.tensor([0, 0, 1, 1, 2, 2, 3, 3]))
+    texts = np.array(["left", "left", "right", "right", "left", "left", "right", "right"])
+    chosen = pooled_positives(states, windows, 2, [texts])
+    assert chosen is not None and (texts[chosen[:, 1].numpy()] == texts).all()
+    assert (windows.episode[chosen[:, 1]] != windows.episode).all()
+    assert pooled_positives(states, windows, 1, [texts]) is None

@@ -13,7 +13,7 @@ import json
 import math
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -242,10 +242,21 @@ def kind_options(kind_cls: Any, options: dict[str, Any]) -> Any:
                         f"(its options: {known})") from None
 
 
-def pooled_positives(states: torch.Tensor, windows: Windows, k: int) -> torch.Tensor | None:
+INSTRUCTION_APART = 10.0  # one-hot scale: different instructions lie further apart than any two normalized states
+
+
+def pooled_positives(states: torch.Tensor, windows: Windows, k: int,
+                     texts: Sequence[np.ndarray] = ()) -> torch.Tensor | None:
     """(N, k) positive windows per window for a kind that pools them (`positives` > 1), on the normalized
-    state features' history; None for one positive, the window's own chunk."""
-    return None if k <= 1 else neighbour_windows(states[windows.index].flatten(1), windows.episode, k)
+    state features' history and each row's instruction (`texts`, one array per language feature), so that
+    a window's positives come from demonstrations of its own instruction; None for one positive."""
+    if k <= 1:
+        return None
+    history = [states[windows.index].flatten(1)]
+    for rows in texts:
+        codes = torch.as_tensor(np.unique(rows, return_inverse=True)[1].reshape(-1))
+        history.append(INSTRUCTION_APART * torch.nn.functional.one_hot(codes[windows.index[:, -1]]).float())
+    return neighbour_windows(torch.cat(history, dim=1), windows.episode, k)
 
 
 def train(cfg: TrainConfig, out: Path | None = None,
@@ -286,7 +297,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
     def save() -> str:
         return policy.save(out, ema.shadow)
 
-    positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1))
+    texts = [frames[f.name] for f in spec.features if f.kind == "language"]
+    positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1), texts)
     encoded = frozen_features(net, frames) if cfg.freeze_encoders else {}
     inputs = {k: v for k, v in frames.items() if k not in encoded}
 
