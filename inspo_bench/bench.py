@@ -9,6 +9,9 @@ episode's seeded noise stream; a few calls are run first as warm-up and discarde
 INSPO's *limit* is the time of the network passes it actually used, measured alone on the same
 contexts: (k - 1) batched forward+backward passes plus the final forward pass that finds a feasible
 chunk, for the k iterations the step took. Efficiency = limit / measured INSPO time.
+
+The *roofline* compares every method with the machine instead (roofline.py): each replayed call's dense
+FLOPs, counted once untimed, over its measured time, against the fp32 GEMM rate measured in the same run.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import torch
 from inspo_bench.episode import play_episode
 from inspo_bench.errors import UserError
 from inspo_bench.parallel import imap_unordered
+from inspo_bench.roofline import count_flops, gemm_peak_gflops
 from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, SuiteSpec, load_suite
 from inspo_bench.steer.base import Plan, PlanContext
@@ -39,8 +43,8 @@ class Method:
     label: str  # may name the policy it runs: "Guided {policy} (10 NFE)"
     run: Recipe  # its suite_path is filled in per suite
 
-    def recipe(self, suite_path: str) -> Recipe:
-        return dataclasses.replace(self.run, suite_path=suite_path)
+    def recipe(self, suite_path: str, fast: bool = False) -> Recipe:
+        return dataclasses.replace(self.run, suite_path=suite_path, fast=fast)
 
     def policy(self, suite: SuiteSpec) -> str:
         from inspo_bench import registry
@@ -89,6 +93,17 @@ class Timing:
     label: str
     ms: list[float]  # one per timed planning call
     infos: list[dict[str, Any]]
+    flops: list[int] = dataclasses.field(default_factory=list)  # one per recorded call, counted untimed
+    actions: list[Any] = dataclasses.field(default_factory=list)  # each recorded call's plan, first pass only
+
+    @property
+    def gflop_per_call(self) -> float:
+        return statistics.fmean(self.flops) / 1e9 if self.flops else float("nan")
+
+    @property
+    def gflops(self) -> float:
+        """Achieved rate: the mean call's FLOPs over the mean call's time (every pass replays every call)."""
+        return self.gflop_per_call / (statistics.fmean(self.ms) / 1e3) if self.flops else float("nan")
 
     @property
     def median(self) -> float:
@@ -128,7 +143,8 @@ class _Recorder:
 
 
 def record(suite_name: str, n_scenes: int, steps: int) -> list[RecordedEpisode]:
-    """Play the first scenes with INSPO (Np 32) and keep the first `steps` planning contexts of each."""
+    """Play the first scenes with INSPO (Np 32, eager) and keep the first `steps` planning contexts of each:
+    the same problems whether the methods are then timed eager or --fast."""
     suite = load_suite(suite_name)
     worker = Worker(Recipe(str(suite.path), "inspo", RECORDED_WITH))
     scenes, _ = suite_scenes(suite, n_scenes, None)
@@ -157,18 +173,30 @@ def replay(worker: Worker, episodes: list[RecordedEpisode]) -> Iterator[tuple[fl
 class MethodRun:
     """One method's worker and the timings of all its replayed calls."""
 
-    def __init__(self, suite_path: str, method: Method) -> None:
-        self.worker = Worker(method.recipe(suite_path))
-        self.timing = Timing(method.label, [], [])
+    def __init__(self, suite_path: str, method: Method, fast: bool = False) -> None:
+        self.worker = Worker(method.recipe(suite_path, fast))
+        self.timing = Timing(fast_label(method.label) if fast else method.label, [], [])
 
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
         for _ in zip(range(calls), replay(self.worker, episodes), strict=False):
             pass
 
     def run_once(self, episodes: list[RecordedEpisode]) -> None:
+        first = not self.timing.ms
         for seconds, plan in replay(self.worker, episodes):
             self.timing.ms.append(1e3 * seconds)
             self.timing.infos.append(plan.info)
+            if first:
+                self.timing.actions.append(plan.actions)
+
+    def count(self, episodes: list[RecordedEpisode]) -> None:
+        """Every recorded call's FLOPs, replayed once more untimed (the same calls: same seeds and resets)."""
+        calls = replay(self.worker, episodes)
+        while True:
+            found, flops = count_flops(lambda: next(calls, None))
+            if found is None:
+                return
+            self.timing.flops.append(flops)
 
 
 class PassProbe:
@@ -179,6 +207,7 @@ class PassProbe:
         self.worker = Worker(Recipe(suite_path, "inspo", {"np": np_}))
         self.fb_ms: list[float] = []
         self.f_ms: list[float] = []
+        self.fb_flops = self.f_flops = 0  # per particle, on the first recorded context
         generator = torch.Generator().manual_seed(0)
         self.noise = torch.randn((np_, *self.worker.policy.noise_shape), generator=generator)
 
@@ -197,6 +226,21 @@ class PassProbe:
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
         for ctx in [c for e in episodes for c in e.contexts][:calls]:
             self._passes(ctx)
+
+    def count(self, episodes: list[RecordedEpisode]) -> None:
+        steerer: InspoSteerer = self.worker.steerer
+        ctx = dataclasses.replace(episodes[0].contexts[0], policy=self.worker.policy)
+
+        def forward_backward() -> None:
+            x = self.noise.clone().requires_grad_(True)
+            steerer.descend(x, steerer.evaluate(ctx, x)[2])
+
+        def forward() -> None:
+            with torch.no_grad():
+                steerer.evaluate(ctx, self.noise)
+
+        self.fb_flops = count_flops(forward_backward)[1] // self.np
+        self.f_flops = count_flops(forward)[1] // self.np
 
     def run_once(self, episodes: list[RecordedEpisode]) -> None:
         for episode in episodes:
@@ -233,6 +277,9 @@ class EncoderProbe:
 
     def run_once(self, episodes: list[RecordedEpisode]) -> None:
         self.ms += [1e3 * self._encode(ctx) for episode in episodes for ctx in episode.contexts]
+
+    def count(self, episodes: list[RecordedEpisode]) -> None:
+        """Nothing: the encoder is timed for the encode-once comparison only."""
 
 
 @dataclass
@@ -277,6 +324,8 @@ class InspoScaling:
     timing: Timing
     fb_ms: float
     f_ms: float
+    fb_flops: int = 0  # per particle: one forward+backward iteration
+    f_flops: int = 0  # per particle: one forward-only iteration
 
     @property
     def limit(self) -> float:
@@ -328,6 +377,7 @@ class BenchConfig:
     np_sweep: tuple[int, ...] = (8, 16, 32, 64, 128, 256)
     workers: tuple[int, ...] = (1, 2)
     throughput_scenes: int = 10
+    fast: bool = False  # time every method's policy on the compiled GEMM U-Net (policies/fast.py)
 
     def validate(self) -> None:
         for name in ("scenes", "steps", "reps", "threads", "np", "throughput_scenes"):
@@ -351,6 +401,10 @@ class BenchReport:
     scaling: list[InspoScaling]
     throughput: list[Throughput]
     encode_once: EncodeOnce | None = None
+    peak_gflops: float = float("nan")  # dense fp32 GEMM rate at the timing threads, measured in this run
+
+    def peak_fraction(self, timing: Timing) -> float:
+        return timing.gflops / self.peak_gflops
 
     def median(self, steerer_label_start: str) -> float | None:
         found = [t.median for t in self.latency if t.label.startswith(steerer_label_start)]
@@ -364,6 +418,20 @@ class BenchReport:
                 "guided-flow-10": "Guided flow (10", "flow-10": "Flow matching"}
         return {f"INSPO / {name}": ours / m for name, start in refs.items()
                 if (m := self.median(start)) is not None}
+
+    def fast_agreement(self) -> dict[str, float]:
+        """Each method's largest action difference (world units) between its --fast and eager plans of the
+        same recorded calls (their first timed pass)."""
+        eager = {t.label: t.actions for t in self.latency}
+        return {label: max(float(abs(a - b).max()) for a, b in zip(eager[label], t.actions, strict=True))
+                for t in self.latency if t.label.endswith(" --fast") and t.actions
+                and (label := t.label.removesuffix(" --fast")) in eager}
+
+    def fast_speedups(self) -> dict[str, float]:
+        """Each method's eager median over its --fast median, from this one run (empty without --fast)."""
+        eager = {t.label: t.median for t in self.latency}
+        return {label: eager[label] / t.median for t in self.latency
+                if t.label.endswith(" --fast") and (label := t.label.removesuffix(" --fast")) in eager}
 
 
 def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda _: None) -> BenchReport:
@@ -380,11 +448,15 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
     try:
         on_stage(f"recording {config.scenes} episodes")
         episodes = record(suite_path, config.scenes, config.steps)
-        runs = {m.label: MethodRun(suite_path, m) for m in (m.on(suite) for m in bench_methods(config))
-                if m.available(suite)}
+        methods = [m for m in (m.on(suite) for m in bench_methods(config)) if m.available(suite)]
+        runs = {m.label: MethodRun(suite_path, m) for m in methods}
+        compared = {m.on(suite).label for m in default_methods(config.np)}  # the sweep's extra N_p stay eager
+        fast_runs = {m.label: MethodRun(suite_path, m, fast=True) for m in methods if m.label in compared} \
+            if config.fast else {}
         probes = {n: PassProbe(suite_path, n) for n in sorted({*config.np_sweep, config.np})}
         timed = [(label, item, episodes) for label, item in
-                 [*runs.items(), *((f"INSPO passes alone, Np={n}", p) for n, p in probes.items())]]
+                 [*runs.items(), *((fast_label(label), run) for label, run in fast_runs.items()),
+                  *((f"INSPO passes alone, Np={n}", p) for n, p in probes.items())]]
         twin = state_twin(suite)
         if twin is not None:
             on_stage(f"recording {config.scenes} episodes of {twin.name}")
@@ -398,12 +470,20 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
                       ("encoder alone", encode_once["encoder"], episodes)]
         for _, item, recorded in timed:
             item.warm_up(recorded, config.warmup)
+        on_stage(f"fp32 GEMM peak, {config.threads} threads")
+        peaks = [gemm_peak_gflops()]
         for rep in range(config.reps):
             for label, item, recorded in timed:
                 on_stage(f"pass {rep + 1}/{config.reps}: {label}")
                 item.run_once(recorded)
+        peaks.append(gemm_peak_gflops())
+        on_stage("counting FLOPs")
+        for item, recorded in [(item, recorded) for _, item, recorded in timed if item not in fast_runs.values()]:
+            item.count(recorded)
+        for label, run in fast_runs.items():  # the same calls, the same arithmetic: the eager counts
+            run.timing.flops = runs[label].timing.flops
         scaling = {n: InspoScaling(n, runs[inspo_label(n)].timing, statistics.median(p.fb_ms),
-                                   statistics.median(p.f_ms)) for n, p in probes.items()}
+                                   statistics.median(p.f_ms), p.fb_flops, p.f_flops) for n, p in probes.items()}
         scenes, _ = suite_scenes(suite, config.throughput_scenes, None)
         rates = []
         for workers in config.workers:
@@ -411,11 +491,16 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
             rates.append(throughput(suite_path, method("INSPO", "inspo", {"np": config.np}), scenes, workers))
     finally:
         torch.set_num_threads(previous_threads)
-    latency = [runs[m.on(suite).label].timing for m in default_methods(config.np) if m.on(suite).label in runs]
+    latency = [run.timing for m in default_methods(config.np) for run in (runs.get(m.on(suite).label),
+                                                                            fast_runs.get(m.on(suite).label)) if run]
     once = None if twin is None else EncodeOnce(twin.name, FIXED_ITERATIONS, encode_once["image"].timing,
                                                 encode_once["state"].timing, encode_once["encoder"].ms)
     return BenchReport(config, machine(config.threads), latency, scaling[config.np],
-                       [scaling[n] for n in sorted(set(config.np_sweep))], rates, once)
+                       [scaling[n] for n in sorted(set(config.np_sweep))], rates, once, max(peaks))
+
+
+def fast_label(label: str) -> str:
+    return f"{label} --fast"
 
 
 def inspo_label(np_: int) -> str:
@@ -432,8 +517,10 @@ def stage_count(config: BenchConfig) -> int:
     """How many times run_benchmark calls on_stage (for a progress bar)."""
     suite = load_suite(config.suite)
     twin = state_twin(suite) is not None
-    per_rep = sum(m.available(suite) for m in bench_methods(config)) + len({*config.np_sweep, config.np}) + 3 * twin
-    return 1 + twin + config.reps * per_rep + len(config.workers)
+    methods = sum(m.available(suite) for m in bench_methods(config)) + \
+        config.fast * sum(m.available(suite) for m in default_methods(config.np))
+    per_rep = methods + len({*config.np_sweep, config.np}) + 3 * twin
+    return 3 + twin + config.reps * per_rep + len(config.workers)
 
 
 def machine(threads: int) -> dict[str, Any]:

@@ -93,9 +93,16 @@ def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str,
 
 
 def check_renderable(suite: SuiteSpec) -> None:
-    if suite.obs == "state":
+    """Refuse a suite whose observation the demonstrations already store row by row (one state vector)."""
+    if stores_observations(suite.make_task().features):
         raise UserError(f"suite '{suite.name}' observes state vectors, which the demonstrations already hold; "
                         f"render an image suite (e.g. {suite.name}_image)")
+
+
+def stores_observations(features: Sequence[Feature]) -> bool:
+    """Whether the demonstrations' rows are this observation: one state vector. Any other (images, or
+    LIBERO's state beside its instruction, whose rows are simulator states) is rendered from the rows."""
+    return len(features) == 1 and features[0].kind == "state"
 
 
 def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,

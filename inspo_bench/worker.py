@@ -33,6 +33,7 @@ class Recipe:
     policy: str | None = None
     nominal: bool = False
     nfe: int | None = None  # multi-step policies: sampler steps
+    fast: bool = False  # the policy's U-Net as compiled GEMMs (policies/fast.py): same weights, other rounding
 
 
 def default_policy(steerer: Any, suite: SuiteSpec) -> str:
@@ -71,6 +72,10 @@ class Worker:
         self.steerer = make_steerer(recipe.steerer, self.suite, recipe.params)
         self.policy_name = recipe.policy or default_policy(self.steerer, self.suite)
         self.policy = make_policy(self.policy_name, self.suite, recipe.nfe)
+        if recipe.fast:
+            from inspo_bench.policies.fast import accelerate
+
+            self.policy = accelerate(self.policy)
         self.task = self.suite.make_task()
         hz = self.suite.horizons
         check_compatible(self.policy, self.task.features, hz.observe, hz.predict, self.task.action_dim,
@@ -98,6 +103,7 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
         "nfe": worker.policy.nfe,
         "nominal": worker.recipe.nominal,
         "scene_seed": scene_seed,
+        **({"fast": True} if worker.recipe.fast else {}),  # kernels change rounding: a run of its own
     }
 
 

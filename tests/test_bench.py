@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from inspo_bench.bench import (
     BenchConfig,
@@ -20,6 +21,7 @@ from inspo_bench.bench import (
     stage_count,
 )
 from inspo_bench.report import benchmark
+from inspo_bench.roofline import count_flops, gemm_peak_gflops
 from inspo_bench.spec import load_suite
 from inspo_bench.worker import Recipe, Worker
 
@@ -28,6 +30,26 @@ def test_percentile_interpolates() -> None:
     assert percentile([1.0, 2.0, 3.0, 4.0, 5.0], 50) == 3.0
     assert percentile([0.0, 10.0], 90) == pytest.approx(9.0)
     assert percentile([7.0], 90) == 7.0
+
+
+def test_flop_counter_counts_a_matrix_product() -> None:
+    a, b = torch.ones(64, 32), torch.ones(32, 16)
+    product, flops = count_flops(lambda: a @ b)
+    assert flops == 2 * 64 * 32 * 16 and product.shape == (64, 16)
+    assert gemm_peak_gflops(side=128, reps=2) > 0
+
+
+def test_fast_speedups_pair_each_method_with_its_fast_row() -> None:
+    from inspo_bench.bench import BenchReport, InspoScaling
+
+    rows = [Timing("Drifting (1 NFE)", [4.0, 6.0], [], actions=[np.zeros((2, 2)), np.ones((2, 2))]),
+            Timing("Drifting (1 NFE) --fast", [2.0, 3.0], [], actions=[np.zeros((2, 2)), np.full((2, 2), 1.5)]),
+            Timing("INSPO (Np=32)", [40.0], [{"iterations": 2}])]
+    inspo = InspoScaling(32, rows[2], 10.0, 5.0)
+    report = BenchReport(BenchConfig(), {}, rows, inspo, [inspo], [])
+    assert report.fast_speedups() == {"Drifting (1 NFE)": 2.0}
+    assert report.fast_agreement() == {"Drifting (1 NFE)": 0.5}
+    assert report.median("Drifting") == 5.0  # the eager row, listed first, is what the ratios use
 
 
 def test_limit_counts_backward_passes_only_for_steps_taken() -> None:
@@ -60,7 +82,13 @@ def test_benchmark_runs_and_writes_every_file(tmp_path: Path) -> None:
     assert set(report.ratios()) == {"INSPO / guided-10", "INSPO / guided-100", "INSPO / diffusion-100",
                                     "INSPO / drifting"}
     assert report.throughput[0].episodes == 1 and report.throughput[0].seconds > 0
-    assert stages[0].startswith("recording") and len(stages) == stage_count(config) == 1 + (7 + 1 + 2) + 1
+    assert stages[0].startswith("recording") and len(stages) == stage_count(config) == 3 + (7 + 1 + 2) + 1
+    flops = {t.label: t.gflop_per_call for t in report.latency}
+    one_step = flops["Drifting (1 NFE)"]
+    assert one_step > 0 and flops["Diffusion Policy (100 NFE)"] == pytest.approx(100 * one_step, rel=0.01)
+    # The weights are frozen, so the backward pass is the noise's gradient alone: one more forward's FLOPs.
+    assert report.inspo.f_flops > 0 and report.inspo.fb_flops == pytest.approx(2 * report.inspo.f_flops, rel=0.05)
+    assert report.peak_gflops > 0 and all(report.peak_fraction(t) > 0 for t in report.latency)
     paths = benchmark.write_files(report, tmp_path / "out")
     assert {p.name for p in paths} == {"smoke_bench_latency.csv", "smoke_bench_np_scaling.csv",
                                        "smoke_bench_throughput.csv", "smoke_bench.md", "smoke_bench.json",

@@ -160,14 +160,22 @@ def test_a_stored_demonstration_row_renders_in_its_own_tasks_world_what_was_seen
     assert all(np.array_equal(live[name], again[name]) for name in live if name != "instruction")
 
 
-def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructions(cli, isolated: Path) -> None:
+@pytest.fixture(scope="module")
+def two_demos(tmp_path_factory: pytest.TempPathFactory, config: Path) -> Path:
     from inspo_bench import demos
+
+    dataset = tmp_path_factory.mktemp("demos") / "libero.npz"
+    demos.generate("libero_spatial", 2, seed=0, workers=1, out=dataset)  # tasks 0 and 1
+    return dataset
+
+
+def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructions(cli, isolated: Path,
+                                                                                  two_demos: Path) -> None:
     from inspo_bench.frames import cached, rendered_rows
     from inspo_bench.policies.checkpoint import load_checkpoint
     from inspo_bench.spec import load_suite
 
-    dataset = isolated / "libero.npz"
-    demos.generate("libero_spatial", 2, seed=0, workers=1, out=dataset)  # tasks 0 and 1
+    dataset = two_demos
     code, _, err = cli("train", "--task", "libero_spatial", "--obs", "image", "--policy", "drifting", "--dataset",
                        str(dataset), "--steps", "2", "--batch", "4", "--dims", "16,32", "--eval-every", "0",
                        "--final-episodes", "1", "--frame-every", "4", "--out", str(isolated / "p.pt"))
@@ -187,6 +195,24 @@ def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructio
     data, _ = load_checkpoint(isolated / "p.pt")
     vocab = data["config"]["language"]["vocab"]
     assert "ramekin" in vocab and "plate" in vocab and data["config"]["language"]["features"] == ["instruction"]
+
+
+def test_a_state_policy_trains_on_the_object_state_restored_from_the_stored_rows(cli, isolated: Path,
+                                                                                 two_demos: Path) -> None:
+    from inspo_bench.frames import cached
+    from inspo_bench.spec import load_suite
+
+    code, _, err = cli("train", "--task", "libero_spatial", "--obs", "state", "--policy", "drifting", "--dataset",
+                       str(two_demos), "--steps", "2", "--batch", "4", "--dims", "16,32", "--eval-every", "0",
+                       "--final-episodes", "1", "--out", str(isolated / "s.pt"))
+    assert code == 0, err
+    suite = load_suite("libero_spatial_state")  # LIBERO's rows are simulator states: the observation is rendered
+    frames = cached(suite, suite.make_task().features, hashlib.sha256(two_demos.read_bytes()).hexdigest())
+    with np.load(two_demos) as data:
+        stored = data["obs"]  # what the expert saw live, beside the state it was in
+    assert frames is not None and frames["state"].shape == stored.shape == (len(stored), 79)
+    assert np.abs(frames["state"][:, :3] - stored[:, :3]).max() < 5e-3  # the grip site, restored
+    assert json.loads((isolated / "s.card.json").read_text())["spec"]["features"][1]["kind"] == "language"
 
 
 def test_a_process_keeps_only_its_most_recently_used_worlds() -> None:

@@ -177,6 +177,16 @@ def test_train_command_writes_checkpoint_and_card(cli, isolated: Path) -> None:
     assert '"steps": 3' in card and "heldout_score" in card and "inspo-bench train" in card
 
 
+def test_train_without_a_final_evaluation_says_so(cli, isolated: Path) -> None:
+    out = isolated / "tiny_drifting.pt"
+    common = ("train", "--steps", "1", "--batch", "4", "--dims", "16,32", "--eval-every", "0", "--out", str(out))
+    code, text, _ = cli(*common, "--final-episodes", "0")
+    assert code == 0 and "no held-out evaluation" in text, text
+    assert json.loads(out.with_suffix(".card.json").read_text())["heldout_score"]["mean_task_score"] is None
+    code, _, error = cli(*common, "--final-episodes", "-1")
+    assert code == 2 and "--final-episodes >= 0" in error
+
+
 def test_train_init_continues_a_checkpoint_and_refuses_another_architecture(cli, isolated: Path) -> None:
     first, second = isolated / "a_drifting.pt", isolated / "b_drifting.pt"
     common = ("train", "--policy", "drifting", "--batch", "4", "--eval-every", "0", "--final-episodes", "1")

@@ -173,9 +173,11 @@ def train(
 
     with progress:
         card = run_training(cfg, out_path, on_log)
+    held = card["heldout_score"]
+    score = "no held-out evaluation" if held["mean_task_score"] is None else \
+        f"held-out score {held['mean_task_score']:.1f} over {held['episodes']} episodes"
     out.print(f"{card['checkpoint']}: {card['steps']} steps, {card['seconds']:.0f} s, {card['parameters']} params, "
-              f"held-out score {card['heldout_score']['mean_task_score']:.1f} over "
-              f"{card['heldout_score']['episodes']} episodes")
+              f"{score}")
 
 
 

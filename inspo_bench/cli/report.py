@@ -116,6 +116,8 @@ def bench(
     workers: Annotated[str, typer.Option("--workers", help="Worker counts for the throughput curve.")] = "1,2",
     throughput_scenes: Annotated[int, typer.Option("--throughput-scenes", help="Episodes per throughput point.")]
     = 10,
+    fast: Annotated[bool, typer.Option("--fast", help="Also time every method on the compiled GEMM U-Net "
+                                       "(policies/fast.py), beside its eager row.")] = False,
     out_dir: Annotated[Path, typer.Option("--out", help="Directory for the CSV, Markdown, JSON and PNG files.")]
     = Path("results/bench"),
 ) -> None:
@@ -125,7 +127,7 @@ def bench(
 
     config = BenchConfig(suite=suite, scenes=n_scenes, steps=steps, reps=reps, warmup=warmup, threads=threads,
                          np=np_, np_sweep=_ints("np-sweep", np_sweep), workers=_ints("workers", workers),
-                         throughput_scenes=throughput_scenes)
+                         throughput_scenes=throughput_scenes, fast=fast)
     config.validate()
     stages = stage_count(config)
     with progress_bar() as progress:

@@ -24,7 +24,7 @@ import torch
 from inspo_bench import registry
 from inspo_bench.errors import UserError
 from inspo_bench.features import describe
-from inspo_bench.frames import demo_frames, rendered_rows
+from inspo_bench.frames import demo_frames, rendered_rows, stores_observations
 from inspo_bench.policies.base import PolicySpec
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
 from inspo_bench.policies.data import Windows, load_windows
@@ -167,7 +167,7 @@ def frozen_features(net: torch.nn.Module, frames: dict[str, torch.Tensor],
 def training_suite(task: str, obs: str) -> str:
     """The suite a training run observes as and evaluates on: TASK for state, TASK_OBS for another kind, or
     TASK itself when that suite observes this kind (LIBERO-Spatial's suites are image suites)."""
-    if obs == "state":
+    if obs == "state" and load_suite(task).obs == "state":
         return task
     if (SUITES_DIR / f"{task}_{obs}.toml").is_file() or not (SUITES_DIR / f"{task}.toml").is_file():
         return f"{task}_{obs}"
@@ -195,7 +195,7 @@ def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, window
     """Every dataset row as the suite observes it (or every `every`-th of each episode), per feature
     (F, *shape): the stored state vectors for a state suite, the re-rendered cache (frames.py) for any other;
     a language feature as its texts (F,)."""
-    if suite.obs == "state":
+    if stores_observations(spec.features):
         if every != 1:
             raise UserError("--frame-every is for image suites: a state suite's observations are all stored")
         if len(spec.features) != 1 or windows.obs.shape[-1] != spec.features[0].shape[0]:
@@ -265,6 +265,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
     options = kind_options(kind_cls, cfg.options)
     if cfg.batch < 1 or cfg.minutes <= 0:
         raise UserError("need --batch >= 1 and --minutes > 0")
+    if cfg.eval_every < 0 or cfg.final_eval_episodes < 0 or (cfg.eval_every and cfg.eval_episodes < 1):
+        raise UserError("need --eval-every >= 0, --final-episodes >= 0 and, with evaluations, --eval-episodes >= 1")
     suite_name = training_suite(cfg.task, cfg.obs)
     suite = load_suite(suite_name)
     hz = suite.horizons
@@ -335,7 +337,8 @@ def train(cfg: TrainConfig, out: Path | None = None,
             on_log(record)
     seconds = time.perf_counter() - start
     digest = save()
-    final = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.final_eval_episodes])
+    final = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.final_eval_episodes]) \
+        if cfg.final_eval_episodes else None
     card = {"checkpoint": out.name, "sha256": digest, "kind": cfg.kind, "command": cfg.command,
             "data": {"path": dataset.name, "sha256": windows.digest, "episodes": windows.episodes,
                      "windows": len(actions)},

@@ -16,16 +16,20 @@ Rows = tuple[list[str], list[list[str]]]
 
 def latency_rows(report: BenchReport) -> Rows:
     ours = report.inspo.timing.median
-    header = ["Method", "median ms", "p90 ms", "mean ms", "calls", "INSPO / method"]
+    header = ["Method", "median ms", "p90 ms", "mean ms", "calls", "INSPO / method", "GFLOP/call", "GFLOP/s",
+              "of peak"]
     body = [[t.label, f"{t.median:.1f}", f"{t.p90:.1f}", f"{statistics.fmean(t.ms):.1f}", str(len(t.ms)),
-             f"{ours / t.median:.2f}"] for t in report.latency]
+             f"{ours / t.median:.2f}", f"{t.gflop_per_call:.3f}", f"{t.gflops:.1f}",
+             f"{report.peak_fraction(t):.2f}"] for t in report.latency]
     return header, body
 
 
 def scaling_rows(report: BenchReport) -> Rows:
-    header = ["N_p", "median ms", "p90 ms", "limit ms", "efficiency", "mean iterations", "fwd+bwd ms", "fwd ms"]
+    header = ["N_p", "median ms", "p90 ms", "limit ms", "efficiency", "mean iterations", "fwd+bwd ms", "fwd ms",
+              "GFLOP/s", "of peak"]
     body = [[str(s.np), f"{s.timing.median:.1f}", f"{s.timing.p90:.1f}", f"{s.limit:.1f}", f"{s.efficiency:.2f}",
-             f"{s.mean_iterations:.2f}", f"{s.fb_ms:.1f}", f"{s.f_ms:.1f}"] for s in report.scaling]
+             f"{s.mean_iterations:.2f}", f"{s.fb_ms:.1f}", f"{s.f_ms:.1f}", f"{s.timing.gflops:.1f}",
+             f"{report.peak_fraction(s.timing):.2f}"] for s in report.scaling]
     return header, body
 
 
@@ -40,9 +44,17 @@ def throughput_rows(report: BenchReport) -> Rows:
 def summary_lines(report: BenchReport) -> list[str]:
     inspo = report.inspo
     lines = [f"{name}: {value:.2f}" for name, value in report.ratios().items()]
+    agreement = report.fast_agreement()
+    lines += [f"--fast speed-up of {label}: {value:.2f}x (eager median / --fast median); largest action "
+              f"difference from the eager plans {agreement.get(label, float('nan')):.2g}"
+              for label, value in report.fast_speedups().items()]
     lines.append(f"INSPO (Np={inspo.np}) limit: {inspo.limit:.1f} ms median "
                  f"(fwd+bwd {inspo.fb_ms:.1f} ms, fwd {inspo.f_ms:.1f} ms, {inspo.mean_iterations:.2f} iterations "
                  f"on average); efficiency {inspo.efficiency:.2f}")
+    lines.append(f"dense fp32 GEMM peak ({report.config.threads} torch threads, best of the run): "
+                 f"{report.peak_gflops:.1f} GFLOP/s; INSPO per particle: {inspo.fb_flops / 1e6:.1f} MFLOP a "
+                 f"forward+backward iteration, {inspo.f_flops / 1e6:.1f} MFLOP a forward-only one; INSPO "
+                 f"(Np={inspo.np}) {inspo.timing.gflops:.1f} GFLOP/s, {report.peak_fraction(inspo.timing):.2f} of peak")
     once = report.encode_once
     if once is not None:
         lines.append(f"encoded once: INSPO (Np={report.config.np}, {once.iterations} iterations) "
@@ -55,10 +67,16 @@ def to_json(report: BenchReport) -> dict[str, Any]:
     return {
         "config": {k: list(v) if isinstance(v, tuple) else v for k, v in vars(report.config).items()},
         "machine": report.machine,
-        "latency": {t.label: {"median_ms": t.median, "p90_ms": t.p90, "calls": len(t.ms)} for t in report.latency},
+        "peak_gflops": report.peak_gflops,
+        "latency": {t.label: {"median_ms": t.median, "p90_ms": t.p90, "calls": len(t.ms),
+                              "gflop_per_call": t.gflop_per_call, "gflops": t.gflops,
+                              "peak_fraction": report.peak_fraction(t)} for t in report.latency},
         "ratios": report.ratios(),
+        "fast_speedups": report.fast_speedups(),
+        "fast_max_action_difference": report.fast_agreement(),
         "inspo": {"np": report.inspo.np, "limit_ms": report.inspo.limit, "efficiency": report.inspo.efficiency,
-                  "fwd_bwd_ms": report.inspo.fb_ms, "fwd_ms": report.inspo.f_ms},
+                  "fwd_bwd_ms": report.inspo.fb_ms, "fwd_ms": report.inspo.f_ms,
+                  "fwd_bwd_flops_per_particle": report.inspo.fb_flops, "fwd_flops_per_particle": report.inspo.f_flops},
         "np_scaling": [{"np": s.np, "median_ms": s.timing.median, "p90_ms": s.timing.p90, "limit_ms": s.limit,
                         "efficiency": s.efficiency, "mean_iterations": s.mean_iterations} for s in report.scaling],
         "throughput": [{"workers": t.workers, "episodes": t.episodes, "seconds": t.seconds,
