@@ -105,15 +105,12 @@ libero-data: install-libero
 	$(BENCH) scenes libero_spatial --seed 0 --n 50 --workers 2 --format json > suites/libero_spatial_scenes.json
 
 # Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,593 frames,
-# 1.8 GB), the Drifting policy end to end with Lift's recipe (the default one learns nothing of the
-# observation here: docs/tasks/libero_spatial.md), then its flow-matching twin on the Drifting policy's
-# image encoders, frozen (their features computed once).
+# 1.8 GB), the Drifting policy end to end, then its flow-matching twin on the Drifting policy's image
+# encoders, frozen (their features computed once).
 LIBERO_TRAIN := --task libero_spatial --obs image --dataset $(LIBERO_DEMOS) --frame-every 4
-LIBERO_DRIFTING := --positives 8 --grouping chunk --option scale=group --option 'temperatures=[0.02,0.05,0.2,1.0]'
 policies-libero: install-libero
 	$(BENCH) render-demos --suite libero_spatial --dataset $(LIBERO_DEMOS) --frame-every 4 --workers 2
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting $(LIBERO_DRIFTING) --minutes 95 --eval-every 1500 \
-	  --eval-episodes 3 --final-episodes 10 \
+	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 65 --eval-every 0 --final-episodes 5 \
 	  > results/logs/train_libero_drifting.log 2>&1
 	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 20 --eval-every 0 --final-episodes 5 \
 	  --init-encoders inspo_bench/checkpoints/libero_spatial_drifting.pt --freeze-encoders \

@@ -15,12 +15,14 @@ Rows = tuple[list[str], list[list[str]]]
 
 
 def latency_rows(report: BenchReport) -> Rows:
-    ours = report.inspo.timing.median
+    """One row per method (and its --fast row); a --fast row's ratio is to INSPO --fast."""
+    eager = report.inspo.timing.median
+    fast = next((t.median for t in report.latency if t.label == report.inspo.timing.label + " --fast"), eager)
     header = ["Method", "median ms", "p90 ms", "mean ms", "calls", "INSPO / method", "GFLOP/call", "GFLOP/s",
               "of peak"]
     body = [[t.label, f"{t.median:.1f}", f"{t.p90:.1f}", f"{statistics.fmean(t.ms):.1f}", str(len(t.ms)),
-             f"{ours / t.median:.2f}", f"{t.gflop_per_call:.3f}", f"{t.gflops:.1f}",
-             f"{report.peak_fraction(t):.2f}"] for t in report.latency]
+             f"{(fast if t.label.endswith(' --fast') else eager) / t.median:.2f}", f"{t.gflop_per_call:.3f}",
+             f"{t.gflops:.1f}", f"{report.peak_fraction(t):.2f}"] for t in report.latency]
     return header, body
 
 
