@@ -377,7 +377,7 @@ class BenchConfig:
     np_sweep: tuple[int, ...] = (8, 16, 32, 64, 128, 256)
     workers: tuple[int, ...] = (1, 2)
     throughput_scenes: int = 10
-    fast: bool = False  # time every method's policy on the compiled GEMM U-Net (policies/fast.py)
+    fast: bool = False  # also time each compared method on the compiled GEMM U-Net (policies/fast.py)
 
     def validate(self) -> None:
         for name in ("scenes", "steps", "reps", "threads", "np", "throughput_scenes"):
