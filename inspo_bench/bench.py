@@ -419,19 +419,21 @@ class BenchReport:
         return {f"INSPO / {name}": ours / m for name, start in refs.items()
                 if (m := self.median(start)) is not None}
 
+    def fast_pairs(self) -> list[tuple[Timing, Timing]]:
+        """(eager, --fast) timings of every method timed both ways (none without --fast)."""
+        eager = {t.label: t for t in self.latency}
+        return [(eager[t.label.removesuffix(FAST_SUFFIX)], t) for t in self.latency
+                if t.label.endswith(FAST_SUFFIX) and t.label.removesuffix(FAST_SUFFIX) in eager]
+
     def fast_agreement(self) -> dict[str, float]:
         """Each method's largest action difference (world units) between its --fast and eager plans of the
         same recorded calls (their first timed pass)."""
-        eager = {t.label: t.actions for t in self.latency}
-        return {label: max(float(abs(a - b).max()) for a, b in zip(eager[label], t.actions, strict=True))
-                for t in self.latency if t.label.endswith(" --fast") and t.actions
-                and (label := t.label.removesuffix(" --fast")) in eager}
+        return {e.label: max(float(abs(a - b).max()) for a, b in zip(e.actions, f.actions, strict=True))
+                for e, f in self.fast_pairs() if f.actions}
 
     def fast_speedups(self) -> dict[str, float]:
         """Each method's eager median over its --fast median, from this one run (empty without --fast)."""
-        eager = {t.label: t.median for t in self.latency}
-        return {label: eager[label] / t.median for t in self.latency
-                if t.label.endswith(" --fast") and (label := t.label.removesuffix(" --fast")) in eager}
+        return {e.label: e.median / f.median for e, f in self.fast_pairs()}
 
 
 def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda _: None) -> BenchReport:
@@ -478,8 +480,9 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
                 item.run_once(recorded)
         peaks.append(gemm_peak_gflops())
         on_stage("counting FLOPs")
-        for item, recorded in [(item, recorded) for _, item, recorded in timed if item not in fast_runs.values()]:
-            item.count(recorded)
+        for _, item, recorded in timed:
+            if item not in fast_runs.values():
+                item.count(recorded)
         for label, run in fast_runs.items():  # the same calls, the same arithmetic: the eager counts
             run.timing.flops = runs[label].timing.flops
         scaling = {n: InspoScaling(n, runs[inspo_label(n)].timing, statistics.median(p.fb_ms),
@@ -499,8 +502,11 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
                        [scaling[n] for n in sorted(set(config.np_sweep))], rates, once, max(peaks))
 
 
+FAST_SUFFIX = " --fast"  # a method's row timed on the fast U-Net
+
+
 def fast_label(label: str) -> str:
-    return f"{label} --fast"
+    return label + FAST_SUFFIX
 
 
 def inspo_label(np_: int) -> str:

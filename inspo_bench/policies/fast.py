@@ -19,7 +19,7 @@ from torch import nn
 from torch.nn import functional
 
 from inspo_bench.errors import UserError
-from inspo_bench.policies.nets import ConditionalUnet1D, ConvBlock, FiLMResidualBlock
+from inspo_bench.policies.nets import ConditionalUnet1D, ConvBlock, FiLMResidualBlock, chunk_padding, through_levels
 
 
 def _gemm_weight(conv: nn.Conv1d | nn.ConvTranspose1d) -> torch.Tensor:
@@ -118,7 +118,6 @@ class FastUnet(nn.Module):
     def __init__(self, net: ConditionalUnet1D) -> None:
         super().__init__()
         self.step_embed = net.step_embed
-        self.levels = len(net.down)
         self.down = nn.ModuleList(
             nn.ModuleList([Residual(b1), Residual(b2), Conv(down) if isinstance(down, nn.Conv1d) else nn.Identity()])
             for b1, b2, down in net.down)
@@ -130,19 +129,9 @@ class FastUnet(nn.Module):
 
     def forward(self, x: torch.Tensor, timestep: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         film = torch.cat([self.step_embed(timestep), cond], dim=-1)
-        length, pad = x.shape[1], -x.shape[1] % 2 ** (self.levels - 1)
+        length, pad = x.shape[1], chunk_padding(x.shape[1], len(self.down))
         h = torch.cat([x, x[:, -1:].expand(-1, pad, -1)], dim=1) if pad else x
-        skips = []
-        for block1, block2, downsample in self.down:
-            h = block2(block1(h, film), film)
-            skips.append(h)
-            h = downsample(h)
-        for block in self.mid:
-            h = block(h, film)
-        for block1, block2, upsample in self.up:
-            h = torch.cat([h, skips.pop()], dim=-1)
-            h = upsample(block2(block1(h, film), film))
-        return self.head(h)[:, :length]
+        return self.head(through_levels(self, h, film, channels=-1))[:, :length]
 
 
 def accelerate(policy: Any, compile_net: bool = True) -> Any:

@@ -79,18 +79,28 @@ class ConditionalUnet1D(nn.Module):
 
     def forward(self, x: torch.Tensor, timestep: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
         film = torch.cat([self.step_embed(timestep), cond], dim=-1)
-        # Each downsampling halves the chunk: one whose length the halvings do not divide (LIBERO's 10) is
-        # padded with its last action and cropped again (a length they divide is left as it is).
-        length, pad = x.shape[1], -x.shape[1] % 2 ** (len(self.down) - 1)
+        length, pad = x.shape[1], chunk_padding(x.shape[1], len(self.down))
         h = nn.functional.pad(x.transpose(1, 2), (0, pad), mode="replicate") if pad else x.transpose(1, 2)
-        skips = []
-        for block1, block2, downsample in self.down:
-            h = block2(block1(h, film), film)
-            skips.append(h)
-            h = downsample(h)
-        for block in self.mid:
-            h = block(h, film)
-        for block1, block2, upsample in self.up:
-            h = torch.cat([h, skips.pop()], dim=1)
-            h = upsample(block2(block1(h, film), film))
-        return self.head(h)[..., :length].transpose(1, 2)
+        return self.head(through_levels(self, h, film, channels=1))[..., :length].transpose(1, 2)
+
+
+def chunk_padding(length: int, levels: int) -> int:
+    """Each downsampling halves the chunk: one whose length the halvings do not divide (LIBERO's 10) is
+    padded with this many copies of its last action and cropped again (a length they divide gets none)."""
+    return -length % 2 ** (levels - 1)
+
+
+def through_levels(net: nn.Module, h: torch.Tensor, film: torch.Tensor, channels: int) -> torch.Tensor:
+    """The U-Net's descent, middle and ascent (skips joined on dimension `channels`) over activations h,
+    for ConditionalUnet1D (channels first) and its channels-last GEMM form alike (fast.py)."""
+    skips = []
+    for block1, block2, downsample in net.down:
+        h = block2(block1(h, film), film)
+        skips.append(h)
+        h = downsample(h)
+    for block in net.mid:
+        h = block(h, film)
+    for block1, block2, upsample in net.up:
+        h = torch.cat([h, skips.pop()], dim=channels)
+        h = upsample(block2(block1(h, film), film))
+    return h

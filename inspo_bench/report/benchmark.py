@@ -8,7 +8,7 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-from inspo_bench.bench import BenchReport
+from inspo_bench.bench import FAST_SUFFIX, BenchReport, fast_label
 from inspo_bench.report.tables import to_markdown
 
 Rows = tuple[list[str], list[list[str]]]
@@ -17,11 +17,11 @@ Rows = tuple[list[str], list[list[str]]]
 def latency_rows(report: BenchReport) -> Rows:
     """One row per method (and its --fast row); a --fast row's ratio is to INSPO --fast."""
     eager = report.inspo.timing.median
-    fast = next((t.median for t in report.latency if t.label == report.inspo.timing.label + " --fast"), eager)
+    fast = next((t.median for t in report.latency if t.label == fast_label(report.inspo.timing.label)), eager)
     header = ["Method", "median ms", "p90 ms", "mean ms", "calls", "INSPO / method", "GFLOP/call", "GFLOP/s",
               "of peak"]
     body = [[t.label, f"{t.median:.1f}", f"{t.p90:.1f}", f"{statistics.fmean(t.ms):.1f}", str(len(t.ms)),
-             f"{(fast if t.label.endswith(' --fast') else eager) / t.median:.2f}", f"{t.gflop_per_call:.3f}",
+             f"{(fast if t.label.endswith(FAST_SUFFIX) else eager) / t.median:.2f}", f"{t.gflop_per_call:.3f}",
              f"{t.gflops:.1f}", f"{report.peak_fraction(t):.2f}"] for t in report.latency]
     return header, body
 
