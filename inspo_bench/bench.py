@@ -25,6 +25,7 @@ from typing import Any
 
 import torch
 
+from inspo_bench.device import CPU, device_name, resolve_device, synchronize
 from inspo_bench.episode import play_episode
 from inspo_bench.errors import UserError
 from inspo_bench.parallel import imap_unordered
@@ -43,8 +44,8 @@ class Method:
     label: str  # may name the policy it runs: "Guided {policy} (10 NFE)"
     run: Recipe  # its suite_path is filled in per suite
 
-    def recipe(self, suite_path: str, fast: bool = False) -> Recipe:
-        return dataclasses.replace(self.run, suite_path=suite_path, fast=fast)
+    def recipe(self, suite_path: str, fast: bool = False, device: str = CPU) -> Recipe:
+        return dataclasses.replace(self.run, suite_path=suite_path, fast=fast, device=device)
 
     def policy(self, suite: SuiteSpec) -> str:
         from inspo_bench import registry
@@ -164,7 +165,7 @@ def replay(worker: Worker, episodes: list[RecordedEpisode]) -> Iterator[tuple[fl
         worker.steerer.reset()
         generator = torch.Generator().manual_seed(episode.scene.seed)
         for ctx in episode.contexts:
-            call = dataclasses.replace(ctx, policy=worker.policy, generator=generator)
+            call = dataclasses.replace(ctx, policy=worker.policy, generator=generator, device=worker.device)
             tic = time.perf_counter()
             plan = worker.steerer.plan(call)
             yield time.perf_counter() - tic, plan
@@ -173,8 +174,8 @@ def replay(worker: Worker, episodes: list[RecordedEpisode]) -> Iterator[tuple[fl
 class MethodRun:
     """One method's worker and the timings of all its replayed calls."""
 
-    def __init__(self, suite_path: str, method: Method, fast: bool = False) -> None:
-        self.worker = Worker(method.recipe(suite_path, fast))
+    def __init__(self, suite_path: str, method: Method, fast: bool = False, device: str = CPU) -> None:
+        self.worker = Worker(method.recipe(suite_path, fast, device))
         self.timing = Timing(fast_label(method.label) if fast else method.label, [], [])
 
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
@@ -202,25 +203,30 @@ class MethodRun:
 class PassProbe:
     """INSPO's two kinds of iteration alone, on every recorded context: forward+backward, and forward only."""
 
-    def __init__(self, suite_path: str, np_: int) -> None:
+    def __init__(self, suite_path: str, np_: int, device: str = CPU) -> None:
         self.np = np_
-        self.worker = Worker(Recipe(suite_path, "inspo", {"np": np_}))
+        self.worker = Worker(Recipe(suite_path, "inspo", {"np": np_}, device=device))
         self.fb_ms: list[float] = []
         self.f_ms: list[float] = []
         self.fb_flops = self.f_flops = 0  # per particle, on the first recorded context
         generator = torch.Generator().manual_seed(0)
-        self.noise = torch.randn((np_, *self.worker.policy.noise_shape), generator=generator)
+        self.noise = torch.randn((np_, *self.worker.policy.noise_shape), generator=generator).to(self.worker.device)
+
+    def _context(self, ctx: PlanContext) -> PlanContext:
+        return dataclasses.replace(ctx, policy=self.worker.policy, device=self.worker.device)
 
     def _passes(self, ctx: PlanContext) -> tuple[float, float]:
         steerer: InspoSteerer = self.worker.steerer
-        ctx = dataclasses.replace(ctx, policy=self.worker.policy)
+        ctx, device = self._context(ctx), self.worker.device
         tic = time.perf_counter()
         x = self.noise.clone().requires_grad_(True)
         _, _, total = steerer.evaluate(ctx, x)
         steerer.descend(x, total)
+        synchronize(device)
         middle = time.perf_counter()
         with torch.no_grad():
             steerer.evaluate(ctx, self.noise)
+        synchronize(device)
         return middle - tic, time.perf_counter() - middle
 
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
@@ -229,7 +235,7 @@ class PassProbe:
 
     def count(self, episodes: list[RecordedEpisode]) -> None:
         steerer: InspoSteerer = self.worker.steerer
-        ctx = dataclasses.replace(episodes[0].contexts[0], policy=self.worker.policy)
+        ctx = self._context(episodes[0].contexts[0])
 
         def forward_backward() -> None:
             x = self.noise.clone().requires_grad_(True)
@@ -261,8 +267,8 @@ FIXED_ITERATIONS = 10  # every call of the encode-once comparison runs exactly t
 class EncoderProbe:
     """The policy's observation encoding alone, once per recorded context (what a planning call adds)."""
 
-    def __init__(self, policy: Any) -> None:
-        self.policy = policy
+    def __init__(self, policy: Any, device: torch.device) -> None:
+        self.policy, self.device = policy, device
         self.ms: list[float] = []
 
     def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
@@ -271,8 +277,8 @@ class EncoderProbe:
 
     def _encode(self, ctx: PlanContext) -> float:
         tic = time.perf_counter()
-        with torch.no_grad():
-            self.policy.encode(ctx.obs)
+        _ = dataclasses.replace(ctx, policy=self.policy, device=self.device).cond  # encodes, as a planning call does
+        synchronize(self.device)
         return time.perf_counter() - tic
 
     def run_once(self, episodes: list[RecordedEpisode]) -> None:
@@ -353,9 +359,10 @@ class Throughput:
         return 60.0 * self.episodes / self.seconds
 
 
-def throughput(suite_path: str, method: Method, scenes: list[Scene], workers: int) -> Throughput:
+def throughput(suite_path: str, method: Method, scenes: list[Scene], workers: int,
+               device: str = CPU) -> Throughput:
     """Episodes per minute with `workers` processes of one torch thread each, as `run --workers` plays them."""
-    recipe = method.recipe(suite_path)
+    recipe = method.recipe(suite_path, device=device)
     results = list(imap_unordered(play_in_worker, scenes, workers, init_worker, (recipe, EPISODE_THREADS)))
     failed = [r for r in results if r.status != "done"]
     if failed:
@@ -378,6 +385,7 @@ class BenchConfig:
     workers: tuple[int, ...] = (1, 2)
     throughput_scenes: int = 10
     fast: bool = False  # also time each compared method on the compiled GEMM U-Net (policies/fast.py)
+    device: str = CPU  # where every timed method's networks compute (the recording stays on the CPU)
 
     def validate(self) -> None:
         for name in ("scenes", "steps", "reps", "threads", "np", "throughput_scenes"):
@@ -390,6 +398,7 @@ class BenchConfig:
         if min(self.workers, default=1) < 1:
             raise UserError("--workers values must be at least 1")
         load_suite(self.suite)  # an unknown or broken suite is refused before anything starts
+        resolve_device(self.device)
 
 
 @dataclass
@@ -451,11 +460,12 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
         on_stage(f"recording {config.scenes} episodes")
         episodes = record(suite_path, config.scenes, config.steps)
         methods = [m for m in (m.on(suite) for m in bench_methods(config)) if m.available(suite)]
-        runs = {m.label: MethodRun(suite_path, m) for m in methods}
+        device = config.device
+        runs = {m.label: MethodRun(suite_path, m, device=device) for m in methods}
         compared = {m.on(suite).label for m in default_methods(config.np)}  # the sweep's extra N_p stay eager
-        fast_runs = {m.label: MethodRun(suite_path, m, fast=True) for m in methods if m.label in compared} \
+        fast_runs = {m.label: MethodRun(suite_path, m, True, device) for m in methods if m.label in compared} \
             if config.fast else {}
-        probes = {n: PassProbe(suite_path, n) for n in sorted({*config.np_sweep, config.np})}
+        probes = {n: PassProbe(suite_path, n, device) for n in sorted({*config.np_sweep, config.np})}
         timed = [(label, item, episodes) for label, item in
                  [*runs.items(), *((fast_label(label), run) for label, run in fast_runs.items()),
                   *((f"INSPO passes alone, Np={n}", p) for n, p in probes.items())]]
@@ -464,21 +474,21 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
             on_stage(f"recording {config.scenes} episodes of {twin.name}")
             twin_episodes = record(str(twin.path), config.scenes, config.steps)
             fixed = method("fixed", "inspo", {"np": config.np, "kmin": FIXED_ITERATIONS, "kmax": FIXED_ITERATIONS})
-            image_run = MethodRun(suite_path, fixed)
-            encode_once = {"image": image_run, "state": MethodRun(str(twin.path), fixed),
-                           "encoder": EncoderProbe(image_run.worker.policy)}
+            image_run = MethodRun(suite_path, fixed, device=device)
+            encode_once = {"image": image_run, "state": MethodRun(str(twin.path), fixed, device=device),
+                           "encoder": EncoderProbe(image_run.worker.policy, image_run.worker.device)}
             timed += [(f"INSPO {FIXED_ITERATIONS} iterations, {suite.name}", encode_once["image"], episodes),
                       (f"INSPO {FIXED_ITERATIONS} iterations, {twin.name}", encode_once["state"], twin_episodes),
                       ("encoder alone", encode_once["encoder"], episodes)]
         for _, item, recorded in timed:
             item.warm_up(recorded, config.warmup)
-        on_stage(f"fp32 GEMM peak, {config.threads} threads")
-        peaks = [gemm_peak_gflops()]
+        on_stage(f"fp32 GEMM peak, {config.threads} threads" if device == CPU else f"fp32 GEMM peak, {device}")
+        peaks = [gemm_peak_gflops(device=resolve_device(device))]
         for rep in range(config.reps):
             for label, item, recorded in timed:
                 on_stage(f"pass {rep + 1}/{config.reps}: {label}")
                 item.run_once(recorded)
-        peaks.append(gemm_peak_gflops())
+        peaks.append(gemm_peak_gflops(device=resolve_device(device)))
         on_stage("counting FLOPs")
         for _, item, recorded in timed:
             if item not in fast_runs.values():
@@ -491,14 +501,14 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
         rates = []
         for workers in config.workers:
             on_stage(f"throughput, {workers} worker(s) x {EPISODE_THREADS} thread")
-            rates.append(throughput(suite_path, method("INSPO", "inspo", {"np": config.np}), scenes, workers))
+            rates.append(throughput(suite_path, method("INSPO", "inspo", {"np": config.np}), scenes, workers, device))
     finally:
         torch.set_num_threads(previous_threads)
     latency = [run.timing for m in default_methods(config.np) for run in (runs.get(m.on(suite).label),
                                                                             fast_runs.get(m.on(suite).label)) if run]
     once = None if twin is None else EncodeOnce(twin.name, FIXED_ITERATIONS, encode_once["image"].timing,
                                                 encode_once["state"].timing, encode_once["encoder"].ms)
-    return BenchReport(config, machine(config.threads), latency, scaling[config.np],
+    return BenchReport(config, machine(config.threads, device), latency, scaling[config.np],
                        [scaling[n] for n in sorted(set(config.np_sweep))], rates, once, max(peaks))
 
 
@@ -529,8 +539,9 @@ def stage_count(config: BenchConfig) -> int:
     return 3 + twin + config.reps * per_rep + len(config.workers)
 
 
-def machine(threads: int) -> dict[str, Any]:
+def machine(threads: int, device: str = CPU) -> dict[str, Any]:
     from inspo_bench import provenance
 
     return {"host": provenance.host(), "cpu": provenance.cpu_model(), "torch_threads": threads,
-            "versions": provenance.versions(), "git_rev": provenance.git_rev()}
+            "device": device_name(resolve_device(device)), "versions": provenance.versions(),
+            "git_rev": provenance.git_rev()}

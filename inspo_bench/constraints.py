@@ -96,5 +96,5 @@ class KeepOut:
 def total_violation(constraints: Sequence[Constraint], points: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
     """Largest violation over all constraints, per point; <= 0 everywhere means feasible."""
     if not constraints:
-        return torch.full(points.shape[:-1], -torch.inf, dtype=points.dtype)
+        return torch.full(points.shape[:-1], -torch.inf, dtype=points.dtype, device=points.device)
     return torch.stack([c.violation(points, margin) for c in constraints]).max(0).values

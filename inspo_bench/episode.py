@@ -11,6 +11,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from inspo_bench.device import CPU_DEVICE
 from inspo_bench.features import stack_history
 from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
@@ -55,12 +56,14 @@ class EpisodeResult:
 
 
 def play_episode(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
-                 nominal: bool = False, observer: EpisodeObserver | None = None) -> EpisodeResult:
-    """Play one scene to success or the step limit; an exception becomes a 'failed' result."""
+                 nominal: bool = False, observer: EpisodeObserver | None = None,
+                 device: torch.device = CPU_DEVICE) -> EpisodeResult:
+    """Play one scene to success or the step limit (the policy computing on `device`, where it already is);
+    an exception becomes a 'failed' result."""
     start = time.perf_counter()
     result = EpisodeResult(scene.index, scene.seed, "done", started=time.time())
     try:
-        _play(task, policy, steerer, scene, suite, nominal, result, observer)
+        _play(task, policy, steerer, scene, suite, nominal, result, observer, device)
     except Exception as exc:  # one broken episode must not sink the run: record it
         result.status = "failed"
         result.error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=4)}"
@@ -69,7 +72,7 @@ def play_episode(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: 
 
 
 def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, suite: SuiteSpec,
-          nominal: bool, result: EpisodeResult, observer: EpisodeObserver | None = None) -> None:
+          nominal: bool, result: EpisodeResult, observer: EpisodeObserver | None, device: torch.device) -> None:
     hz = suite.horizons
     task.reset(scene, constraints_on=not nominal)
     steerer.reset()
@@ -84,7 +87,8 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
                           predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
                           execute=hz.execute, generator=generator,
                           bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit,
-                          hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"))
+                          hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"),
+                          device=device)
         tic = time.perf_counter()
         plan = steerer.plan(ctx)
         result.plan_s.append(time.perf_counter() - tic)

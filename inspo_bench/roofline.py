@@ -18,20 +18,25 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils.flop_counter import flop_registry
 
+from inspo_bench.device import CPU_DEVICE, synchronize
+
 GEMM_SIDE = 1024  # a product large enough to run at the BLAS library's full rate on these machines
 GEMM_REPS = 5
 
 
-def gemm_peak_gflops(side: int = GEMM_SIDE, reps: int = GEMM_REPS) -> float:
-    """The best rate (GFLOP/s) of a side x side fp32 matrix product on the current torch threads."""
+def gemm_peak_gflops(side: int = GEMM_SIDE, reps: int = GEMM_REPS, device: torch.device = CPU_DEVICE) -> float:
+    """The best rate (GFLOP/s) of a side x side fp32 matrix product on the current torch threads (or the
+    accelerator's default fp32 matmul, TF32 where torch allows it)."""
     generator = torch.Generator().manual_seed(0)
-    a = torch.randn(side, side, generator=generator)
-    b = torch.randn(side, side, generator=generator)
+    a = torch.randn(side, side, generator=generator).to(device)
+    b = torch.randn(side, side, generator=generator).to(device)
     torch.mm(a, b)  # the first call pays for thread start-up and packing buffers
+    synchronize(device)
     best = float("inf")
     for _ in range(reps):
         tic = time.perf_counter()
         torch.mm(a, b)
+        synchronize(device)
         best = min(best, time.perf_counter() - tic)
     return 2.0 * side**3 / best / 1e9
 

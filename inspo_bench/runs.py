@@ -55,7 +55,8 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
               scene_seed: int | None, workers: int, nominal: bool, db_url: str | None,
               on_start: Callable[[int, int], None] | None = None,
               on_episode: Callable[[EpisodeResult], None] | None = None, nfe: int | None = None,
-              executor: str = "local", ray_address: str | None = None, fast: bool = False) -> RunSummary:
+              executor: str = "local", ray_address: str | None = None, fast: bool = False,
+              device: str = "cpu") -> RunSummary:
     """Run (or resume) one configuration over its scenes; returns what was done.
 
     `executor` says where episodes play ('local': this process or a local process pool; 'ray': actors
@@ -68,7 +69,7 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
     suite = load_suite(suite_name)
     if nfe is not None and (not isinstance(nfe, int) or isinstance(nfe, bool) or nfe < 1):
         raise UserError(f"--nfe must be a positive integer, got {nfe!r}")
-    recipe = Recipe(str(suite.path), steerer, params, policy, nominal, nfe, fast)
+    recipe = Recipe(str(suite.path), steerer, params, policy, nominal, nfe, fast, device)
     torch.set_num_threads(EPISODE_THREADS)
     worker = Worker(recipe)  # validates names, parameters and the checkpoint before anything is written
     scenes, scene_set = suite_scenes(suite, n_scenes, scene_seed, workers)

@@ -13,6 +13,7 @@ from typing import Any
 import torch
 
 from inspo_bench import registry
+from inspo_bench.device import CPU, place_policy, resolve_device
 from inspo_bench.episode import EpisodeObserver, EpisodeResult, play_episode
 from inspo_bench.errors import UserError
 from inspo_bench.policies.base import GenerativePolicy, check_compatible
@@ -34,6 +35,7 @@ class Recipe:
     nominal: bool = False
     nfe: int | None = None  # multi-step policies: sampler steps
     fast: bool = False  # the policy's U-Net as compiled GEMMs (policies/fast.py): same weights, other rounding
+    device: str = CPU  # where policy, rollout model, cost and steerer compute (device.py); the simulator: CPU
 
 
 def default_policy(steerer: Any, suite: SuiteSpec) -> str:
@@ -76,6 +78,8 @@ class Worker:
             from inspo_bench.policies.fast import accelerate
 
             self.policy = accelerate(self.policy)
+        self.device = resolve_device(recipe.device)
+        self.policy = place_policy(self.policy, self.device)
         self.task = self.suite.make_task()
         hz = self.suite.horizons
         check_compatible(self.policy, self.task.features, hz.observe, hz.predict, self.task.action_dim,
@@ -87,7 +91,8 @@ class Worker:
         return self.recipe.steerer if ":" in self.recipe.steerer else self.steerer.name
 
     def play(self, scene: Scene, observer: EpisodeObserver | None = None) -> EpisodeResult:
-        return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal, observer)
+        return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal, observer,
+                            self.device)
 
 
 def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[str, Any]:
@@ -104,6 +109,7 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
         "nominal": worker.recipe.nominal,
         "scene_seed": scene_seed,
         **({"fast": True} if worker.recipe.fast else {}),  # kernels change rounding: a run of its own
+        **({"device": worker.device.type} if worker.device.type != CPU else {}),  # so does another device
     }
 
 

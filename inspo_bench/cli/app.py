@@ -29,6 +29,9 @@ err = Console(stderr=True)
 
 DbOption = Annotated[str | None, typer.Option("--db", help="SQLAlchemy URL (default $INSPO_DB or "
                                                             "sqlite:///results/inspo.db).")]
+DeviceOption = Annotated[str, typer.Option("--device", help="cpu | cuda | cuda:N: where the policy, rollout model, "
+                                                            "cost and steerer compute; the simulator stays on the "
+                                                            "CPU (docs/latency.md).")]
 
 
 LOG_EVERY_S = 30.0  # a progress line this often when stderr is a log file, not a terminal

@@ -10,7 +10,7 @@ import typer
 from rich.table import Table
 
 from inspo_bench.cli import app as cli_app
-from inspo_bench.cli.app import app, err, out, progress_bar
+from inspo_bench.cli.app import DeviceOption, app, err, out, progress_bar
 from inspo_bench.errors import UserError
 
 
@@ -146,6 +146,7 @@ def train(
                                                   "(default 32).")] = None,
     frame_every: Annotated[int, typer.Option("--frame-every", help="Images: render and train on each episode's "
                                              "every K-th step only (suites observing one step).")] = 1,
+    device: DeviceOption = "cpu",
 ) -> None:
     """Train a policy of any kind on the expert demonstrations (EMA weights + card)."""
     from inspo_bench.policies.train import TrainConfig
@@ -158,21 +159,25 @@ def train(
                       down_dims=_integers("--dims", dims) or (), encoder={k: v for k, v in encoder.items() if v},
                       eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
                       seed=seed, init=init, init_encoders=init_encoders,
-                      freeze_encoders=freeze_encoders, frame_every=frame_every,
+                      freeze_encoders=freeze_encoders, frame_every=frame_every, device=device,
                       command="inspo-bench " + " ".join(cli_app.ARGV))
     progress = progress_bar()
     bar = progress.add_task(f"train {policy}", total=steps if steps < 1_000_000 else None, info="")
     last_eval = {"score": float("nan")}
 
     def on_log(rec: dict[str, Any]) -> None:
+        if rec["step"] == 1:
+            progress.start()  # only once the data, the options and the device have been checked
         last_eval["score"] = rec.get("eval_score", last_eval["score"])
         info = f"loss {rec['loss']:.4f}  {rec['samples_per_s']:.0f} obs/s  eval {last_eval['score']:.1f}"
         progress.update(bar, completed=rec["step"], info=info)
         if "eval_score" in rec and not err.is_terminal:
             err.print(f"step {rec['step']} {rec['seconds']:.0f}s {info}", highlight=False)
 
-    with progress:
+    try:
         card = run_training(cfg, out_path, on_log)
+    finally:
+        progress.stop()
     held = card["heldout_score"]
     score = "no held-out evaluation" if held["mean_task_score"] is None else \
         f"held-out score {held['mean_task_score']:.1f} over {held['episodes']} episodes"

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from inspo_bench.cli.app import DbOption, app, out, print_table, progress_bar
+from inspo_bench.cli.app import DbOption, DeviceOption, app, out, print_table, progress_bar
 from inspo_bench.cli.run import numbers
 from inspo_bench.errors import UserError
 
@@ -118,6 +118,7 @@ def bench(
     = 10,
     fast: Annotated[bool, typer.Option("--fast", help="Also time every method on the compiled GEMM U-Net "
                                        "(policies/fast.py), beside its eager row.")] = False,
+    device: DeviceOption = "cpu",
     out_dir: Annotated[Path, typer.Option("--out", help="Directory for the CSV, Markdown, JSON and PNG files.")]
     = Path("results/bench"),
 ) -> None:
@@ -127,7 +128,7 @@ def bench(
 
     config = BenchConfig(suite=suite, scenes=n_scenes, steps=steps, reps=reps, warmup=warmup, threads=threads,
                          np=np_, np_sweep=_ints("np-sweep", np_sweep), workers=_ints("workers", workers),
-                         throughput_scenes=throughput_scenes, fast=fast)
+                         throughput_scenes=throughput_scenes, fast=fast, device=device)
     config.validate()
     stages = stage_count(config)
     with progress_bar() as progress:

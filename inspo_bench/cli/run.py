@@ -14,7 +14,7 @@ from typing import Annotated, Any
 import typer
 
 from inspo_bench import registry
-from inspo_bench.cli.app import DbOption, app, out, progress_bar
+from inspo_bench.cli.app import DbOption, DeviceOption, app, out, progress_bar
 from inspo_bench.errors import UserError
 from inspo_bench.steer.config import declared, flag_name
 
@@ -69,7 +69,7 @@ def steerer_parameters() -> dict[str, str]:
 def run(suite: str, steerer: str = "none", policy: str | None = None, n_scenes: int | None = None,
         scene_seed: int | None = None, workers: int = 1, nominal: bool = False, nfe: str | None = None,
         param: list[str] | None = None, executor: str = "local", ray_address: str | None = None,
-        db_url: str | None = None, fast: bool = False, **steerer_options: str | None) -> None:
+        db_url: str | None = None, fast: bool = False, device: str = "cpu", **steerer_options: str | None) -> None:
     """Run (or resume) a suite through a steerer, one database row per episode; comma lists sweep."""
     from inspo_bench.runs import run_suite
 
@@ -80,7 +80,8 @@ def run(suite: str, steerer: str = "none", policy: str | None = None, n_scenes: 
         for params in combos:
             label = ", ".join(f"{k}={v}" for k, v in params.items()) + (f" nfe={nfe_value}" if nfe_value else "")
             _run_one(suite, steerer, params, policy, n_scenes, scene_seed, workers, nominal, db_url, nfe_value,
-                     label, partial(run_suite, executor=executor, ray_address=ray_address, fast=fast))
+                     label, partial(run_suite, executor=executor, ray_address=ray_address, fast=fast,
+                                                  device=device))
 
 
 def _option(name: str, annotation: Any, default: Any) -> inspect.Parameter:
@@ -115,6 +116,7 @@ def _signature() -> inspect.Signature:
         _option("db_url", DbOption, None),
         _option("fast", Annotated[bool, typer.Option("--fast", help="The policy's U-Net as compiled GEMMs "
                                                      "(docs/latency.md): a run of its own.")], False),
+        _option("device", DeviceOption, "cpu"),
     ]
     derived = [_option(name, Annotated[str | None, typer.Option(f"--{flag_name(name)}", help=text)], None)
                for name, text in steerer_parameters().items()]

@@ -22,7 +22,7 @@ def save_checkpoint(path: Path, kind: str, config: dict[str, Any], net: torch.nn
     """Write atomically; returns the file's sha256. `spec` is the policy's PolicySpec as a dict."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save({"kind": kind, "config": config, "state_dict": {k: v.detach().clone() for k, v in
+    torch.save({"kind": kind, "config": config, "state_dict": {k: v.detach().cpu().clone() for k, v in
                                                                net.state_dict().items()},
                 "obs_norm": obs_norm.state(), "act_norm": act_norm.state(), "spec": spec}, tmp)
     tmp.replace(path)

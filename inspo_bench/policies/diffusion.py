@@ -33,7 +33,7 @@ class DiffusionPolicy(UnetPolicy):
         self.noise_shape = (nfe + 1, *self.chunk_shape) if self.ddpm else self.chunk_shape
 
     def eps(self, x: torch.Tensor, t: int, cond: torch.Tensor) -> torch.Tensor:
-        return self.net(x, torch.full((x.shape[0],), t), cond)
+        return self.net(x, torch.full((x.shape[0],), t, device=x.device), cond)
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         return self._denoise(cond, noise, None)
@@ -65,6 +65,6 @@ class DiffusionPolicy(UnetPolicy):
 
     def loss(self, cond: torch.Tensor, target: torch.Tensor, options: object) -> torch.Tensor:
         """Epsilon prediction at a uniformly drawn timestep."""
-        t = torch.randint(0, self.schedule.steps, (len(target),))
+        t = torch.randint(0, self.schedule.steps, (len(target),), device=target.device)
         noise = torch.randn_like(target)
         return torch.nn.functional.mse_loss(self.net(self.schedule.add_noise(target, noise, t).float(), t, cond), noise)

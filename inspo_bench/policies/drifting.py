@@ -46,7 +46,8 @@ class DriftingPolicy(UnetPolicy):
 
     def generate(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """The full normalized chunk (training and sampling share this one call)."""
-        return self.net(noise, torch.full((noise.shape[0],), FIXED_TIMESTEP), self.expand(cond, len(noise)))
+        steps = torch.full((noise.shape[0],), FIXED_TIMESTEP, device=noise.device)
+        return self.net(noise, steps, self.expand(cond, len(noise)))
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """World-unit actions from the current step on; differentiable in the noise."""
@@ -57,7 +58,8 @@ class DriftingPolicy(UnetPolicy):
         chunk, (B, P, T, A) the P positives of each observation (neighbours.py)."""
         positives = target if target.dim() == 4 else target[:, None]
         g, (batch, p, steps, dim) = options.group, positives.shape
-        gen = self.generate(cond.repeat_interleave(g, 0), torch.randn(batch * g, steps, dim)).view(batch, g, steps, dim)
+        noise = torch.randn(batch * g, steps, dim, device=cond.device)
+        gen = self.generate(cond.repeat_interleave(g, 0), noise).view(batch, g, steps, dim)
         kernel = {"temperatures": options.temperatures, "per_group": options.scale == "group"}
         if options.grouping == "timestep":
             return drifting_loss(gen.permute(0, 2, 1, 3).reshape(-1, g, dim),

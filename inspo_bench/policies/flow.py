@@ -34,7 +34,7 @@ class FlowPolicy(UnetPolicy):
         self.noise_shape = self.chunk_shape
 
     def velocity(self, x: torch.Tensor, s: float, cond: torch.Tensor) -> torch.Tensor:
-        return self.net(x, torch.full((x.shape[0],), s * TIME_SCALE), cond)
+        return self.net(x, torch.full((x.shape[0],), s * TIME_SCALE, device=x.device), cond)
 
     def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         return self._integrate(cond, noise, None)
@@ -63,7 +63,7 @@ class FlowPolicy(UnetPolicy):
 
     def loss(self, cond: torch.Tensor, target: torch.Tensor, options: object) -> torch.Tensor:
         """Velocity regression at a uniformly drawn point of the straight path."""
-        s = torch.rand(len(target))
+        s = torch.rand(len(target), device=target.device)
         noise = torch.randn_like(target)
         x = (1.0 - s)[:, None, None] * noise + s[:, None, None] * target
         return torch.nn.functional.mse_loss(self.net(x, s * TIME_SCALE, cond), target - noise)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import torch
 
 
@@ -21,6 +23,12 @@ class MinMax:
 
     def unnormalize(self, x: torch.Tensor) -> torch.Tensor:
         return (x + 1.0) / 2.0 * self.span + self.low
+
+    def to(self, device: torch.device) -> MinMax:
+        """The same normalizer on `device` (its span moved as it is, not recomputed from low + span)."""
+        moved = copy.copy(self)
+        moved.low, moved.span = self.low.to(device), self.span.to(device)
+        return moved
 
     def state(self) -> dict[str, torch.Tensor]:
         return {"low": self.low, "high": self.low + self.span}

@@ -27,7 +27,7 @@ class Schedule:
         self.abar = torch.cumprod(self.alphas, 0)
 
     def add_noise(self, x0: torch.Tensor, noise: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        abar = self.abar.to(x0.dtype)[t].view(-1, *([1] * (x0.dim() - 1)))
+        abar = self.abar.to(x0)[t].view(-1, *([1] * (x0.dim() - 1)))
         return abar.sqrt() * x0 + (1 - abar).sqrt() * noise
 
     def timesteps(self, nfe: int) -> list[int]:

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from inspo_bench import registry
+from inspo_bench.device import CPU_DEVICE, resolve_device
 from inspo_bench.errors import UserError
 from inspo_bench.features import describe
 from inspo_bench.frames import demo_frames, rendered_rows, stores_observations
@@ -68,6 +69,7 @@ class TrainConfig:
     init_encoders: str = ""  # a checkpoint of any kind whose image encoders to start from (same cameras and config)
     freeze_encoders: bool = False  # keep the image encoders as initialized; their outputs are computed once
     frame_every: int = 1  # images: render (and train on) each episode's every K-th step only (observe = 1)
+    device: str = "cpu"  # where the network trains (device.py); the data stay on the CPU, each batch moves over
     command: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -101,14 +103,14 @@ def heldout_scenes(task: str, n: int) -> list[Scene]:
     return scenes
 
 
-def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene]) -> float:
-    """Mean task score of the unsteered policy over obstacle-free scenes."""
+def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene], device: torch.device = CPU_DEVICE) -> float:
+    """Mean task score of the unsteered policy (on `device`) over obstacle-free scenes."""
     from inspo_bench.episode import play_episode
     from inspo_bench.steer.none import NoSteerer
 
     suite = load_suite(suite_name)
     task = suite.make_task()
-    results = [play_episode(task, policy, NoSteerer(), s, suite, nominal=True) for s in scenes]
+    results = [play_episode(task, policy, NoSteerer(), s, suite, nominal=True, device=device) for s in scenes]
     failed = [r.error for r in results if r.status != "done"]
     if failed:
         raise RuntimeError(f"evaluation episode failed: {failed[0]}")
@@ -159,8 +161,8 @@ def frozen_features(net: torch.nn.Module, frames: dict[str, torch.Tensor],
     features = {}
     for name, encoder in net.encoders.items():
         encoder.eval()
-        rows = frames[name]
-        features[name] = torch.cat([encoder(rows[i:i + chunk]) for i in range(0, len(rows), chunk)])
+        rows, on = frames[name], next(encoder.parameters()).device
+        features[name] = torch.cat([encoder(rows[i:i + chunk].to(on)).cpu() for i in range(0, len(rows), chunk)])
     return features
 
 
@@ -263,6 +265,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
           on_log: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
     kind_cls = registry.policy_kind(cfg.kind)
     options = kind_options(kind_cls, cfg.options)
+    device = resolve_device(cfg.device)
     if cfg.batch < 1 or cfg.minutes <= 0:
         raise UserError("need --batch >= 1 and --minutes > 0")
     if cfg.eval_every < 0 or cfg.final_eval_episodes < 0 or (cfg.eval_every and cfg.eval_episodes < 1):
@@ -289,8 +292,10 @@ def train(cfg: TrainConfig, out: Path | None = None,
         raise UserError("--freeze-encoders needs --init-encoders")
     encoders = _encoders_from(Path(cfg.init_encoders), net_cfg, policy.net, cfg.freeze_encoders) \
         if cfg.init_encoders else None
-    net = policy.net
     actions = policy.act_norm.normalize(windows.actions)
+    texts = [frames[f.name] for f in spec.features if f.kind == "language"]
+    positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1), texts)
+    net = policy.to(device).net
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
     optim = torch.optim.AdamW([p for p in net.parameters() if p.requires_grad], lr=cfg.lr, weight_decay=1e-6)
@@ -299,16 +304,14 @@ def train(cfg: TrainConfig, out: Path | None = None,
     def save() -> str:
         return policy.save(out, ema.shadow)
 
-    texts = [frames[f.name] for f in spec.features if f.kind == "language"]
-    positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1), texts)
     encoded = frozen_features(net, frames) if cfg.freeze_encoders else {}
     inputs = {k: v for k, v in frames.items() if k not in encoded}
 
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
         rows = windows.index[idx]
-        target = actions[idx] if positives is None else actions[positives[idx]]
-        obs = {k: v[rows] if torch.is_tensor(v) else v[rows.numpy()] for k, v in inputs.items()}
-        cond = policy.encode(obs, {k: v[rows] for k, v in encoded.items()})
+        target = (actions[idx] if positives is None else actions[positives[idx]]).to(device)
+        obs = {k: v[rows].to(device) if torch.is_tensor(v) else v[rows.numpy()] for k, v in inputs.items()}
+        cond = policy.encode(obs, {k: v[rows].to(device) for k, v in encoded.items()})
         return policy.loss(cond, target, options)
 
     evals: list[dict[str, float]] = []
@@ -330,14 +333,15 @@ def train(cfg: TrainConfig, out: Path | None = None,
         record: dict[str, Any] = {"step": step, "loss": float(loss.detach()), "seconds": time.perf_counter() - start,
                                   "samples_per_s": seen / (time.perf_counter() - start)}
         if cfg.eval_every and step % cfg.eval_every == 0:
-            record["eval_score"] = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.eval_episodes])
+            record["eval_score"] = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.eval_episodes],
+                                                   device)
             evals.append({"step": step, "score": record["eval_score"]})
             save()  # progress survives
         if on_log is not None:
             on_log(record)
     seconds = time.perf_counter() - start
     digest = save()
-    final = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.final_eval_episodes]) \
+    final = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.final_eval_episodes], device) \
         if cfg.final_eval_episodes else None
     card = {"checkpoint": out.name, "sha256": digest, "kind": cfg.kind, "command": cfg.command,
             "data": {"path": dataset.name, "sha256": windows.digest, "episodes": windows.episodes,

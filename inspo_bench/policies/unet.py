@@ -77,6 +77,12 @@ class UnetPolicy:
                  if f.kind == "language"]
         return torch.cat([torch.cat(parts, dim=-1).flatten(1), *texts], dim=-1)
 
+    def to(self, device: torch.device) -> UnetPolicy:
+        """This policy, its network and normalizers moved to `device` (in place)."""
+        self.net.to(device)
+        self.obs_norm, self.act_norm = self.obs_norm.to(device), self.act_norm.to(device)
+        return self
+
     def expand(self, cond: torch.Tensor, batch: int) -> torch.Tensor:
         return cond.expand(batch, -1) if len(cond) == 1 else cond
 

@@ -70,8 +70,8 @@ class SpatialSoftmax(nn.Module):
         maps = self.project(x)
         n, k, h, w = maps.shape
         weights = torch.softmax(maps.flatten(2), dim=-1).view(n, k, h, w)
-        ys = torch.linspace(-1.0, 1.0, h, dtype=x.dtype)
-        xs = torch.linspace(-1.0, 1.0, w, dtype=x.dtype)
+        ys = torch.linspace(-1.0, 1.0, h, dtype=x.dtype, device=x.device)
+        xs = torch.linspace(-1.0, 1.0, w, dtype=x.dtype, device=x.device)
         return torch.cat([(weights.sum(2) * xs).sum(-1), (weights.sum(3) * ys).sum(-1)], dim=-1)
 
 
@@ -83,11 +83,12 @@ def crop(frames: torch.Tensor, size: int, random: bool) -> torch.Tensor:
     if not random:
         top, left = (h - size) // 2, (w - size) // 2
         return frames[:, top:top + size, left:left + size]
-    tops = torch.randint(0, h - size + 1, (n, 1))
-    lefts = torch.randint(0, w - size + 1, (n, 1))
-    rows = (tops + torch.arange(size))[:, :, None]  # (N, size, 1)
-    cols = (lefts + torch.arange(size))[:, None, :]  # (N, 1, size)
-    return frames[torch.arange(n)[:, None, None], rows, cols]
+    on = frames.device
+    tops = torch.randint(0, h - size + 1, (n, 1), device=on)
+    lefts = torch.randint(0, w - size + 1, (n, 1), device=on)
+    rows = (tops + torch.arange(size, device=on))[:, :, None]  # (N, size, 1)
+    cols = (lefts + torch.arange(size, device=on))[:, None, :]  # (N, 1, size)
+    return frames[torch.arange(n, device=on)[:, None, None], rows, cols]
 
 
 class ImageEncoder(nn.Module):

@@ -102,7 +102,9 @@ def write_files(report: BenchReport, out_dir: Path) -> list[Path]:
             csv.writer(handle).writerows([header, *body])
         written.append(path)
     markdown = [f"Machine: {report.machine['cpu']}, {report.machine['host']}, "
-                f"{report.machine['torch_threads']} torch threads", ""]
+                f"{report.machine['torch_threads']} torch threads"
+                + (f", networks on {report.machine['device']}" if report.machine.get("device", "cpu") != "cpu" else ""),
+                ""]
     for name, (header, body) in tables.items():
         markdown += [f"### {name}", "", to_markdown(header, body), ""]
     markdown += [f"- {line}" for line in summary_lines(report)]

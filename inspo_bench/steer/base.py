@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from inspo_bench.constraints import Constraint
+from inspo_bench.device import CPU_DEVICE
 from inspo_bench.features import ObsHistory
 from inspo_bench.policies.base import GenerativePolicy
 
@@ -30,13 +31,20 @@ class PlanContext:
     violation_unit: float = 1.0  # the suite's unit of violation (cost weights are per unit)
     hold: np.ndarray | None = None  # the task's holding chunk (T_a, A) from this state: brake and stay
     waypoints: Callable[[torch.Tensor], torch.Tensor] | None = None  # chunks -> features if commands were exact
+    device: torch.device = CPU_DEVICE  # where the policy computes (device.py)
+
+    def noise(self, n: int) -> torch.Tensor:
+        """n draws of the policy's noise from the episode's stream, on the planning device (drawn on the
+        CPU, so every device sees the same noise)."""
+        return torch.randn((n, *self.policy.noise_shape), generator=self.generator).to(self.device)
 
     @cached_property
     def cond(self) -> torch.Tensor:
         """The policy's encoding of the observation, (1, C): computed once per planning call, shared by
         every particle, sample and iteration (no gradient flows into it)."""
         with torch.no_grad():
-            return self.policy.encode(self.obs)
+            return self.policy.encode({name: history.to(self.device) if isinstance(history, torch.Tensor)
+                                       else history for name, history in self.obs.items()})
 
 
 @dataclass

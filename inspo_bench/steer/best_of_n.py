@@ -29,11 +29,11 @@ class BestOfNSteerer(ConfiguredSteerer):
     @torch.no_grad()
     def plan(self, ctx: PlanContext) -> Plan:
         c = self.config
-        noise = torch.randn((c.n, *ctx.policy.noise_shape), generator=ctx.generator)
+        noise = ctx.noise(c.n)
         actions = ctx.policy.sample(ctx.cond, noise)
         cost = chunk_cost(ctx, actions, c.lambda_c)
         require_finite(cost)
         total = cost.constraint + c.lambda_reg * noise_regularizer(noise)
         best = int(total.argmin())
-        return Plan(actions[best].numpy(), {"feasible": bool(cost.feasible[best]), "cost": float(total[best]),
+        return Plan(actions[best].cpu().numpy(), {"feasible": bool(cost.feasible[best]), "cost": float(total[best]),
                                             "n_feasible": int(cost.feasible.sum())})

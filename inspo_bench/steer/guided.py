@@ -52,8 +52,7 @@ class GuidedSteerer(ConfiguredSteerer):
         if not isinstance(policy, GuidablePolicy):
             raise UserError(f"--steerer guided needs a guidable (multi-step) policy, got '{policy.name}'")
         c = self.config
-        noise = torch.randn((1, *policy.noise_shape), generator=ctx.generator)
-        actions = policy.sample_guided(ctx.cond, noise, CostGuide(ctx, c.w, c.lambda_c)).detach()
+        actions = policy.sample_guided(ctx.cond, ctx.noise(1), CostGuide(ctx, c.w, c.lambda_c)).detach()
         cost = chunk_cost(ctx, actions, c.lambda_c)
-        return Plan(actions[0].numpy(), {"feasible": bool(cost.feasible[0]), "cost": float(cost.constraint[0]),
+        return Plan(actions[0].cpu().numpy(), {"feasible": bool(cost.feasible[0]), "cost": float(cost.constraint[0]),
                                          "nfe": policy.nfe})

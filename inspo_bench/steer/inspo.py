@@ -84,9 +84,8 @@ class InspoSteerer(ConfiguredSteerer):
 
     def _initial(self, ctx: PlanContext) -> tuple[torch.Tensor, torch.Tensor]:
         """(particles, references): warm pairs first, then fresh Gaussian samples (x = x_ref)."""
-        shape = ctx.policy.noise_shape
         n_warm = 0 if self.warm is None else len(self.warm[0])
-        fresh = torch.randn((self.config.np - n_warm, *shape), generator=ctx.generator)
+        fresh = ctx.noise(self.config.np - n_warm)
         if self.warm is None:
             return fresh.clone(), fresh
         return torch.cat([self.warm[0], fresh]), torch.cat([self.warm[1], fresh])
@@ -152,7 +151,7 @@ class InspoSteerer(ConfiguredSteerer):
                 chunk, info["backup"] = self._backup(ctx, chunk)
                 info["feasible"] = info["backup"] in (PREVIOUS, HOLD)
             self.previous = chunk
-            return Plan(chunk.numpy(), info)
+            return Plan(chunk.cpu().numpy(), info)
 
     def _backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
         """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else `fallback`."""
@@ -163,7 +162,8 @@ class InspoSteerer(ConfiguredSteerer):
             rest = self.previous[ctx.execute:] if ctx.execute < len(self.previous) else self.previous[-1:]
             candidates.append((_fit(rest, len(fallback)), PREVIOUS))
         if ctx.hold is not None:
-            candidates.append((_fit(torch.as_tensor(ctx.hold, dtype=fallback.dtype), len(fallback)), HOLD))
+            hold = torch.as_tensor(ctx.hold, dtype=fallback.dtype, device=fallback.device)
+            candidates.append((_fit(hold, len(fallback)), HOLD))
         if candidates:
             cost = chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]), self.config.lambda_c)
             for (chunk, kind), ok in zip(candidates, (self._violation(cost) <= 0).tolist(), strict=True):

@@ -23,6 +23,5 @@ class NoSteerer(ConfiguredSteerer):
 
     @torch.no_grad()
     def plan(self, ctx: PlanContext) -> Plan:
-        noise = torch.randn((1, *ctx.policy.noise_shape), generator=ctx.generator)
-        actions = ctx.policy.sample(ctx.cond, noise)[0]
-        return Plan(actions.numpy(), {"nfe": ctx.policy.nfe})
+        actions = ctx.policy.sample(ctx.cond, ctx.noise(1))[0]
+        return Plan(actions.cpu().numpy(), {"nfe": ctx.policy.nfe})

@@ -69,8 +69,7 @@ class ProjectionSteerer(ConfiguredSteerer):
 
     def plan(self, ctx: PlanContext) -> Plan:
         with torch.no_grad():
-            noise = torch.randn((1, *ctx.policy.noise_shape), generator=ctx.generator)
-            a0 = ctx.policy.sample(ctx.cond, noise)[0].double()
+            a0 = ctx.policy.sample(ctx.cond, ctx.noise(1))[0].cpu().double()  # the QP is solved on the CPU
         if not ctx.constraints:
             return Plan(a0.numpy(), {"status": "unconstrained"})
         model = ctx.predict if self.config.target == "rollout" else ctx.waypoints

@@ -48,7 +48,7 @@ class SphereKeepOut:
     points: int = 2
 
     def violation(self, features: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
-        centers = self.centers[: features.shape[-3]].to(features.dtype)[:, None, :]  # (T, 1, 3)
+        centers = self.centers[: features.shape[-3]].to(features)[:, None, :]  # (T, 1, 3)
         nearest = torch.linalg.vector_norm(features[..., 0:3] - centers, dim=-1)
         for k in range(1, self.points):
             nearest = torch.minimum(nearest, torch.linalg.vector_norm(features[..., 3 * k:3 * k + 3] - centers, dim=-1))

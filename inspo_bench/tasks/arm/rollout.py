@@ -125,9 +125,9 @@ class EefRollout:
         self.on_a = torch.as_tensor(on_a * scale, dtype=torch.float32)
 
     def __call__(self, d0: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        horizon, dtype = actions.shape[-2], actions.dtype
-        return (self.on_d0[:horizon, None].to(dtype) * d0.to(dtype)[..., None, :]
-                + torch.einsum("ts,...sd->...td", self.on_a[:horizon, :horizon].to(dtype), actions))
+        horizon = actions.shape[-2]  # .to(actions): the chunk's dtype and device
+        return (self.on_d0[:horizon, None].to(actions) * d0.to(actions)[..., None, :]
+                + torch.einsum("ts,...sd->...td", self.on_a[:horizon, :horizon].to(actions), actions))
 
 
 def prediction_error(dataset: Path, coeffs: Coefficients, horizon: int = 16,

@@ -82,7 +82,7 @@ class ArmTask:
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
             actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
-            eef, obj, tips = (v.to(actions.dtype) for v in (eef0, object0, tips0))
+            eef, obj, tips = (v.to(actions) for v in (eef0, object0, tips0))
             eef_path, turn = paths(actions)
             object_path = obj + (eef_path - eef) if carried else obj.expand_as(eef_path)
             tip_paths = [eef_path + rollout.rotate(tip, turn) for tip in tips]
@@ -114,7 +114,7 @@ class ArmTask:
         d_rot = torch.as_tensor(self.last_rot, dtype=torch.float32)
 
         def paths(actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            return eef0.to(actions.dtype) + pos_model(d_pos, actions[..., 0:3]), rot_model(d_rot, actions[..., 3:6])
+            return eef0.to(actions) + pos_model(d_pos, actions[..., 0:3]), rot_model(d_rot, actions[..., 3:6])
 
         return paths
 

@@ -106,7 +106,7 @@ class CanTask(ArmTask):
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
             actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
-            eef, can, axis = (v.to(actions.dtype) for v in (eef0, can0, axis0))
+            eef, can, axis = (v.to(actions) for v in (eef0, can0, axis0))
             eef_path, turn = paths(actions)  # turn: accumulated rotation vector per step
             can_path = can + (eef_path - eef) if carried else can.expand_as(eef_path)
             tilted = axis + torch.linalg.cross(turn, axis.expand_as(turn))  # small-angle rotation of the axis

@@ -3,8 +3,11 @@ above, lift to a carry height, carry it to the plate straight or past a waypoint
 onto the plate, let go and rise.
 
 The fingers close along the world's y axis, so the expert grasps the rim where its wall runs along x: at
-the bowl's centre plus or minus one rim radius in y (which side is the style's), with the fingers half
-closed first so that the outer one clears a drawer's wall or a box beside the bowl.
+the bowl's centre plus or minus one rim radius in y, with the fingers half closed first so that the outer
+one clears a drawer's wall or a box beside the bowl. Which rim point is the first, in a fixed order, from
+which a rehearsal lifts the bowl: a function of the state, not of the style, so that nearly the same states
+never lead the demonstrations to opposite sides of the bowl (a policy trained on such a coin toss comes
+down between the two).
 Styles vary the approach height, the carry height, the speeds, a lateral waypoint (none, or 6-12 cm to
 either side of the carry's midpoint) and pauses during the carry, so the policy's noise has ways around an
 obstacle on the carry path and a reason to wait.
@@ -30,6 +33,7 @@ APPROACH_CLEARANCE = 0.12  # m: the least height of the approach over the bowl's
 PLACE_Z = 0.045  # m: the grip site above the plate's origin when the bowl rests on it
 GRIP_STEPS = 10  # steps the gripper closes (or opens) standing still
 REHEARSAL_STEPS = 150  # steps a rehearsal of the grasp may take to reach the carry
+RIM_SIDES = (1.0, -1.0)  # which side of the bowl's centre in y to try first
 RIM_ANGLES = (0.0, 0.45, -0.45)  # rad: where on the rim to pinch, turned from the y axis about the bowl's centre
 LIFTED = 0.03  # m: the bowl risen this far above its start by the carry means the grasp holds
 PHASE_CAP = 60  # steps after which a move counts as done even short of its target
@@ -44,7 +48,6 @@ class Style:
     carry_speed: float  # largest |action| on position axes while carrying
     carry_height: float  # how far (m) the bowl is carried above the higher of its start and the plate
     side: float  # lateral waypoint offset from the carry's midpoint (m), 0 = straight
-    rim_side: float  # +1 or -1: which side of the rim (in y) to pinch
     pause_chance: float  # chance per carry step of a pause
     pause_steps: int
 
@@ -53,26 +56,25 @@ class Style:
         side = 0.0 if rng.random() < 0.4 else float(rng.uniform(0.06, 0.12)) * (1 if rng.random() < 0.5 else -1)
         return Style(speed=float(rng.uniform(0.8, 1.0)), hover=float(rng.uniform(0.03, 0.08)),
                      carry_speed=float(rng.uniform(0.7, 1.0)), carry_height=float(rng.uniform(0.08, 0.15)),
-                     side=side, rim_side=1.0 if rng.random() < 0.5 else -1.0,
+                     side=side,
                      pause_chance=0.0 if rng.random() < 0.4 else float(rng.uniform(0.01, 0.03)),
                      pause_steps=int(rng.integers(3, 9)))
 
     @staticmethod
     def nominal() -> Style:
         """The middle of every range, a straight carry and no pauses: the motion the obstacle is laid across."""
-        return Style(speed=0.9, hover=0.055, carry_speed=0.85, carry_height=0.115, side=0.0, rim_side=1.0,
-                     pause_chance=0.0, pause_steps=0)
+        return Style(speed=0.9, hover=0.055, carry_speed=0.85, carry_height=0.115, side=0.0, pause_chance=0.0,
+                     pause_steps=0)
 
 
 class LiberoExpert:
     """Stateful: call `act(sim)` once per control step; `done` once it has let go of the bowl and risen."""
 
-    def __init__(self, style: Style, rng: np.random.Generator, rehearsal: bool = False) -> None:
-        self.style, self.rng, self.rehearsal = style, rng, rehearsal
+    def __init__(self, style: Style, rng: np.random.Generator, rim: tuple[float, float] | None = None) -> None:
+        self.style, self.rng = style, rng
+        self.rim = rim  # (side in y, angle): given to a rehearsal, found by rehearsals otherwise
         self.phase, self.timer, self.pausing = "approach", 0, 0
         self.trail: list[np.ndarray] = []  # the grip site since the current move began
-        self.rim_side = style.rim_side
-        self.rim_angle = 0.0
         self.wrist: Rotation | None = None
         self.offset = np.zeros(3)  # the grip site relative to the bowl's origin once grasped
         self.lift_base = 0.0  # the higher of the bowl's and the plate's heights when grasped
@@ -89,10 +91,12 @@ class LiberoExpert:
         s = self.style
         if self.wrist is None:
             self.wrist = Rotation.from_quat(sim.eef_quat)
-            self.rim_side, self.rim_angle = self._free_rim(sim)
+            self.rim = self.rim or self._free_rim(sim)
             self.start_z = float(sim.eef_pos[2])
         bowl, plate = sim.pos(BOWL), sim.pos(PLATE)
-        grasp = bowl + np.array([RIM * np.sin(self.rim_angle), self.rim_side * RIM * np.cos(self.rim_angle), GRASP_Z])
+        assert self.rim is not None
+        (side, angle), grasp = self.rim, bowl.copy()
+        grasp += [RIM * np.sin(angle), side * RIM * np.cos(angle), GRASP_Z]
         self.timer += 1
         if self.phase == "approach":  # over the grasp, no lower than the start (the arm clears fixtures) and
             # well over the bowl (one on the cabinet stands nearly as high as the start: fingers skimming its
@@ -142,22 +146,17 @@ class LiberoExpert:
         return self._move(sim, target, OPEN, s.speed)
 
     def _free_rim(self, sim: LiberoSim) -> tuple[float, float]:
-        """The first rim point, the style's side straight across first, from which a rehearsal from this very
-        state grasps and lifts the bowl: a cabinet, a drawer's wall or a box beside the bowl can block the
-        fingers or the hand at some of them. The rehearsal replays the trial's reset, so the episode itself
-        starts from the same state."""
-        if self.rehearsal:
-            return self.rim_side, self.rim_angle
-        sides = (self.style.rim_side, -self.style.rim_side)
-        candidates = [(side, angle) for angle in RIM_ANGLES for side in sides]
+        """The first rim point, in a fixed order, from which a rehearsal from this very state grasps and lifts
+        the bowl: a cabinet, a drawer's wall or a box beside the bowl can block the fingers or the hand at some
+        of them. The rehearsal replays the trial's reset, so the episode itself starts from the same state."""
+        candidates = [(side, angle) for angle in RIM_ANGLES for side in RIM_SIDES]
         for side, angle in candidates:
             if self._lifts(sim, side, angle):
                 return side, angle
         return candidates[0]
 
     def _lifts(self, sim: LiberoSim, side: float, angle: float) -> bool:
-        trial = LiberoExpert(replace(self.style, rim_side=side, pause_chance=0.0), self.rng, rehearsal=True)
-        trial.rim_angle = angle
+        trial = LiberoExpert(replace(self.style, pause_chance=0.0), self.rng, rim=(side, angle))
         lifted = False
         for _ in range(REHEARSAL_STEPS):
             sim.step(trial.act(sim))

@@ -46,10 +46,10 @@ class AgentRollout:
         if horizon > self.horizon:
             raise ValueError(f"chunk of {horizon} actions exceeds the rollout horizon {self.horizon}")
         n = horizon * SUBSTEPS
-        c_act = self.c_act[:n, :horizon].to(actions.dtype)
+        c_act = self.c_act[:n, :horizon].to(actions)
         path = (
-            self.c_pos[:n, None].to(actions.dtype) * pos[..., None, :]
-            + self.c_vel[:n, None].to(actions.dtype) * vel[..., None, :]
+            self.c_pos[:n, None].to(actions) * pos[..., None, :]
+            + self.c_vel[:n, None].to(actions) * vel[..., None, :]
             + torch.einsum("nt,...td->...nd", c_act, actions)
         )
         return path.reshape(*path.shape[:-2], horizon, SUBSTEPS, 2)

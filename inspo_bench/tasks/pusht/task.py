@@ -88,7 +88,7 @@ class PushTTask:
         pos = torch.as_tensor(self.sim.agent_pos, dtype=torch.float32)
         vel = torch.as_tensor(self.sim.agent_vel, dtype=torch.float32)
         # Targets outside the table are clipped by step(); the model sees them as the simulator does.
-        return lambda actions: self.rollout(pos.to(actions.dtype), vel.to(actions.dtype),
+        return lambda actions: self.rollout(pos.to(actions), vel.to(actions),
                                             actions.clamp(self.action_low, self.action_high))
 
     def step(self, action: np.ndarray) -> StepOutcome:
