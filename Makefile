@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: libero-data policies-libero paper-libero policies-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: libero-data policies-libero-state paper-libero-state policies-libero paper-libero policies-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -103,6 +103,24 @@ libero-data: install-libero
 	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --workers 2 --out $(LIBERO_DEMOS)
 	$(PY) -m inspo_bench.tasks.arm.rollout libero_spatial $(LIBERO_DEMOS)
 	$(BENCH) scenes libero_spatial --seed 0 --n 50 --workers 2 --format json > suites/libero_spatial_scenes.json
+
+# The state-observation Drifting policy (after libero-data; the shipped one, about 70 minutes here): three
+# legs, each continuing the last, the third at half the learning rate; then its runs on the 50 trials.
+LIBERO_STATE := --task libero_spatial --obs state --policy drifting --dataset $(LIBERO_DEMOS) --eval-every 0 \
+  --final-episodes 10
+policies-libero-state: install-libero
+	mkdir -p results/ckpt results/logs
+	$(BENCH) train $(LIBERO_STATE) --minutes 15 --out results/ckpt/state_15.pt > results/logs/train_libero_state.log 2>&1
+	$(BENCH) train $(LIBERO_STATE) --minutes 30 --init results/ckpt/state_15.pt --out results/ckpt/state_45.pt \
+	  >> results/logs/train_libero_state.log 2>&1
+	$(BENCH) train $(LIBERO_STATE) --minutes 22 --lr 1.5e-4 --init results/ckpt/state_45.pt \
+	  --out inspo_bench/checkpoints/libero_spatial_state_drifting.pt >> results/logs/train_libero_state.log 2>&1
+paper-libero-state: install-libero
+	$(BENCH) run --suite libero_spatial_state --steerer none --nominal --workers 2
+	$(BENCH) run --suite libero_spatial_state --steerer none --workers 2
+	$(BENCH) run --suite libero_spatial_state --steerer best_of_n --n 32 --workers 2
+	$(BENCH) run --suite libero_spatial_state --steerer inspo --np 8,32 --workers 2
+	$(BENCH) table --suite libero_spatial_state
 
 # Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,593 frames,
 # 1.8 GB), the Drifting policy end to end, then its flow-matching twin on the Drifting policy's image

@@ -224,3 +224,12 @@ def test_a_process_keeps_only_its_most_recently_used_worlds() -> None:
         _recent(store, key, lambda key=key: built.append(key) or f"world {key}")
     assert len(store) == KEPT_WORLDS == 3 and list(store) == [3, 0, 1]  # 2 went first: least recently used
     assert built == [0, 1, 2, 3, 1]  # 0 was never dropped, 1 was (after 3 came) and was built again
+
+
+def test_the_gripper_command_holds_near_zero_and_counts_by_its_sign_beyond() -> None:
+    from inspo_bench.tasks.libero_spatial.task import gripper_command
+
+    for given, sent in ((0.3, 0.0), (-0.49, 0.0), (0.6, 1.0), (-0.7, -1.0), (1.0, 1.0), (0.0, 0.0), (-1.0, -1.0)):
+        action = np.array([0.1, -0.2, 0.3, 0.0, 0.05, 0.0, given])
+        snapped = gripper_command(action)
+        assert snapped[6] == sent and np.array_equal(snapped[:6], action[:6]) and action[6] == given
