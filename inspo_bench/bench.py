@@ -25,7 +25,7 @@ from typing import Any
 
 import torch
 
-from inspo_bench.device import CPU, device_name, resolve_device, synchronize
+from inspo_bench.device import CPU, CPU_DEVICE, device_name, resolve_device, synchronize
 from inspo_bench.episode import play_episode
 from inspo_bench.errors import UserError
 from inspo_bench.parallel import imap_unordered
@@ -34,7 +34,15 @@ from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, SuiteSpec, load_suite
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.inspo import InspoSteerer
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, default_policy, init_worker, play_in_worker
+from inspo_bench.worker import (
+    EPISODE_THREADS,
+    FAST_SUFFIX,
+    Recipe,
+    Worker,
+    default_policy,
+    init_worker,
+    play_in_worker,
+)
 
 
 @dataclass(frozen=True)
@@ -460,7 +468,7 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
         on_stage(f"recording {config.scenes} episodes")
         episodes = record(suite_path, config.scenes, config.steps)
         methods = [m for m in (m.on(suite) for m in bench_methods(config)) if m.available(suite)]
-        device = config.device
+        device, target = config.device, resolve_device(config.device)
         runs = {m.label: MethodRun(suite_path, m, device=device) for m in methods}
         compared = {m.on(suite).label for m in default_methods(config.np)}  # the sweep's extra N_p stay eager
         fast_runs = {m.label: MethodRun(suite_path, m, True, device) for m in methods if m.label in compared} \
@@ -483,12 +491,12 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
         for _, item, recorded in timed:
             item.warm_up(recorded, config.warmup)
         on_stage(f"fp32 GEMM peak, {config.threads} threads" if device == CPU else f"fp32 GEMM peak, {device}")
-        peaks = [gemm_peak_gflops(device=resolve_device(device))]
+        peaks = [gemm_peak_gflops(device=target)]
         for rep in range(config.reps):
             for label, item, recorded in timed:
                 on_stage(f"pass {rep + 1}/{config.reps}: {label}")
                 item.run_once(recorded)
-        peaks.append(gemm_peak_gflops(device=resolve_device(device)))
+        peaks.append(gemm_peak_gflops(device=target))
         on_stage("counting FLOPs")
         for _, item, recorded in timed:
             if item not in fast_runs.values():
@@ -508,11 +516,8 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
                                                                             fast_runs.get(m.on(suite).label)) if run]
     once = None if twin is None else EncodeOnce(twin.name, FIXED_ITERATIONS, encode_once["image"].timing,
                                                 encode_once["state"].timing, encode_once["encoder"].ms)
-    return BenchReport(config, machine(config.threads, device), latency, scaling[config.np],
+    return BenchReport(config, machine(config.threads, target), latency, scaling[config.np],
                        [scaling[n] for n in sorted(set(config.np_sweep))], rates, once, max(peaks))
-
-
-FAST_SUFFIX = " --fast"  # a method's row timed on the fast U-Net
 
 
 def fast_label(label: str) -> str:
@@ -539,9 +544,9 @@ def stage_count(config: BenchConfig) -> int:
     return 3 + twin + config.reps * per_rep + len(config.workers)
 
 
-def machine(threads: int, device: str = CPU) -> dict[str, Any]:
+def machine(threads: int, device: torch.device = CPU_DEVICE) -> dict[str, Any]:
     from inspo_bench import provenance
 
     return {"host": provenance.host(), "cpu": provenance.cpu_model(), "torch_threads": threads,
-            "device": device_name(resolve_device(device)), "versions": provenance.versions(),
+            "device": device_name(device), "versions": provenance.versions(),
             "git_rev": provenance.git_rev()}

@@ -113,6 +113,14 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
     }
 
 
+FAST_SUFFIX = " --fast"  # a table or bench row of a method on the fast U-Net
+
+
+def variant_label(config: dict[str, Any]) -> str:
+    """What a run's configuration adds to its method's label: " --fast", " --device cuda", both or nothing."""
+    return (FAST_SUFFIX if config.get("fast") else "") + (f" --device {config['device']}" if "device" in config else "")
+
+
 _WORKER: Worker | None = None
 
 

@@ -39,6 +39,14 @@ def test_cuda_without_a_cuda_device_is_one_line_exit_2(cli, isolated: Path, comm
     assert code == 2 and "sees no CUDA device" in err and len(err.strip().splitlines()) == 1, err
 
 
+def test_a_runs_table_label_says_how_it_ran() -> None:
+    from inspo_bench.worker import variant_label
+
+    assert variant_label({"nominal": False}) == ""
+    assert variant_label({"fast": True}) == " --fast"
+    assert variant_label({"fast": True, "device": "cuda"}) == " --fast --device cuda"
+
+
 def test_a_normalizer_moves_with_its_span_as_it_is() -> None:
     data = torch.tensor([[0.1, 5.0], [0.3, 5.0], [0.7, 5.0]])  # the second dimension constant
     norm = MinMax.fit(data)
@@ -91,3 +99,5 @@ def test_a_cuda_run_is_a_run_of_its_own(cli, isolated: Path) -> None:
     assert cli(*common)[0] == 0
     code, text, err = cli(*common, "--device", "cuda")
     assert code == 0 and "1 episodes played, 0 already done" in text, err
+    code, table, _ = cli("table", "--suite", "smoke", "--format", "markdown")
+    assert code == 0 and "INSPO --device cuda" in table

@@ -227,7 +227,7 @@ def test_a_process_keeps_only_its_most_recently_used_worlds() -> None:
 
 
 def test_the_gripper_command_holds_near_zero_and_counts_by_its_sign_beyond() -> None:
-    from inspo_bench.tasks.libero_spatial.task import gripper_command
+    from inspo_bench.tasks.libero_spatial.sim import gripper_command
 
     for given, sent in ((0.3, 0.0), (-0.49, 0.0), (0.6, 1.0), (-0.7, -1.0), (1.0, 1.0), (0.0, 0.0), (-1.0, -1.0)):
         action = np.array([0.1, -0.2, 0.3, 0.0, 0.05, 0.0, given])

@@ -21,6 +21,7 @@ from inspo_bench.db import Episode, Run
 from inspo_bench.errors import UserError
 from inspo_bench.report.planning import plan_summary
 from inspo_bench.steer.config import declared
+from inspo_bench.worker import variant_label
 
 FORMATS = ("rich", "markdown", "latex", "csv")
 # A paper table's two column groups: the twin suite's name suffix, the base suite's label and the twin's
@@ -219,7 +220,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
             "table": paper_table(run["suite"]),
             "scene_seed": None if len(ids) > 1 else run["scene_seed"],
             "task": run["config"]["suite"]["task"], "obs": run["obs"],
-            "method": method_label(run["steerer"], run["policy"]) + (" --fast" if run["config"].get("fast") else ""),
+            "method": method_label(run["steerer"], run["policy"]) + variant_label(run["config"]),
             "steerer": run["steerer"],
             "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
             "_order": getattr(steerer_info(run["steerer"]), "order", 9),

@@ -31,6 +31,8 @@ RENDERED_GROUP = 1  # robosuite's visual geoms: drawn by every camera
 SETTLE_STEPS = 10  # no-op steps after loading an initial state (its objects start a few cm above their support)
 PLACEMENT_SEED = 0
 BOWL, OTHER_BOWL, PLATE = "akita_black_bowl_1", "akita_black_bowl_2", "plate_1"  # the same in all 10 tasks
+GRIPPER = 6  # the action's gripper entry
+GRIP_DEAD_BAND = 0.5  # a gripper action closer to 0 than this holds the fingers where they are
 
 
 def make_env(task: TaskInfo, obstacle_radius: float, rendered: bool) -> Any:
@@ -74,6 +76,20 @@ def seeded_placements(seed: int) -> Iterator[None]:
         np.random.set_state(saved)
 
 
+def gripper_command(action: np.ndarray) -> np.ndarray:
+    """The action with its gripper entry snapped to close (1), hold (0) or open (-1) at +-GRIP_DEAD_BAND, as
+    every step of a LIBERO arm sends it (expert, rehearsal and policy alike).
+
+    robosuite moves the Panda's fingers by the sign of the gripper action, full speed for any value off zero;
+    the expert holds its half-closed approach with exactly 0, which a learned policy never outputs, so
+    without the band its 0.3s close the fingers on the way down and the policy then acts as if it carried
+    the bowl. The expert's own -1 / 0 / 1 pass unchanged."""
+    snapped = np.array(action, dtype=np.float64)
+    grip = snapped[GRIPPER]
+    snapped[GRIPPER] = 0.0 if abs(grip) < GRIP_DEAD_BAND else np.sign(grip)
+    return snapped
+
+
 class LiberoSim(ArmSim):
     """One LIBERO-Spatial task: load an official initial state, step, read the eef, bowls and plate."""
 
@@ -84,6 +100,9 @@ class LiberoSim(ArmSim):
         self.bodies = {name: self.env.obj_body_id[name] for name in (BOWL, OTHER_BOWL, PLATE)}
         self.init_states = task.init_states()
         self._trial = (0, np.zeros(3))
+
+    def step(self, action: np.ndarray) -> None:
+        super().step(gripper_command(action))
 
     def reset(self, init: int, obstacle_pos: np.ndarray) -> None:
         """A fresh trial from the task's official initial state `init`, settled with the gripper open."""

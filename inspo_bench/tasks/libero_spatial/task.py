@@ -38,8 +38,6 @@ POINTS = 4  # grip site, bowl, two fingertips
 # visits every task would hold ~12 GB, and two such processes more than this machine has. Dropped pairs are
 # freed (measured: one row of each of 7 tasks rendered in turn, 5.6 GB from the third task on).
 KEPT_WORLDS = 3
-GRIPPER = 6  # the action's gripper entry
-GRIP_DEAD_BAND = 0.5  # a gripper action closer to 0 than this holds the fingers where they are
 PARKED = (0.0, 0.0, -1.0)
 
 
@@ -118,25 +116,12 @@ class LiberoSpatialTask(ArmTask):
         return self._gripper_and_object(pos_model, rot_model, self.sim.pos(BOWL), self.sim.grasped())
 
     def step(self, action: np.ndarray) -> StepOutcome:
-        centre = self._execute(gripper_command(action))
+        centre = self._execute(action)
         features = self._true_gripper_and_object(self.sim.pos(BOWL))
         overlap = bool(np.linalg.norm(features.reshape(POINTS, 3) - centre, axis=1).min() < self.radius)
         success = self.sim.success()
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
                            overlap=overlap, features=features)
-
-
-def gripper_command(action: np.ndarray) -> np.ndarray:
-    """The action with its gripper entry snapped to close (1), hold (0) or open (-1) at +-GRIP_DEAD_BAND.
-
-    robosuite moves the Panda's fingers by the sign of the gripper action, full speed for any value off zero;
-    the expert holds its half-closed approach with exactly 0, which a learned policy never outputs, so
-    without the band its 0.3s close the fingers on the way down and the policy then acts as if it carried
-    the bowl. The expert's own -1 / 0 / 1 pass unchanged."""
-    snapped = np.array(action, dtype=np.float64)
-    grip = snapped[GRIPPER]
-    snapped[GRIPPER] = 0.0 if abs(grip) < GRIP_DEAD_BAND else np.sign(grip)
-    return snapped
 
 
 def _recent(store: dict[int, Any], key: int, build: Any) -> Any:
