@@ -15,6 +15,7 @@ import json
 import os
 import shutil
 import time
+import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -36,8 +37,24 @@ def cache_root() -> Path:
     return Path(os.environ.get("INSPO_DEMO_FRAMES", "results/cache/demo_frames"))
 
 
-def cache_dir(suite: SuiteSpec, dataset_digest: str, every: int = 1) -> Path:
-    return cache_root() / (f"{suite.name}-{dataset_digest[:16]}" + (f"-every{every}" if every > 1 else ""))
+def cache_dir(suite: SuiteSpec, states_digest: str, every: int = 1) -> Path:
+    return cache_root() / (f"{suite.name}-{states_digest[:16]}" + (f"-every{every}" if every > 1 else ""))
+
+
+def states_digest(dataset: Path) -> str:
+    """The sha256 of a dataset's stored simulator states and episode ends: all its frames depend on, so a
+    dataset whose actions alone change (relabelled) keeps its rendered frames."""
+    try:
+        with np.load(dataset) as data:
+            if "state" not in data:
+                raise UserError(f"dataset {dataset} keeps no simulator states to render from")
+            digest = hashlib.sha256()
+            for array in (np.ascontiguousarray(data["state"]), np.ascontiguousarray(data["episode_ends"])):
+                digest.update(f"{array.dtype.str}{array.shape}".encode())
+                digest.update(array.tobytes())
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise UserError(f"dataset {dataset} cannot be read: {exc}") from None
+    return digest.hexdigest()
 
 
 def rendered_rows(episode_ends: np.ndarray, every: int) -> np.ndarray:
@@ -72,7 +89,7 @@ def _text_rows(known: list[str], values: np.ndarray) -> np.ndarray:
 
 
 def _meta(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[str, Any]:
-    return {"suite": suite.name, "dataset_sha256": digest, "features": describe(features)}
+    return {"suite": suite.name, "states_sha256": digest, "features": describe(features)}
 
 
 def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str,
@@ -82,7 +99,7 @@ def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str,
     folder = cache_dir(suite, digest, every)
     try:
         meta = json.loads((folder / "meta.json").read_text())
-        if {k: meta.get(k) for k in ("suite", "dataset_sha256", "features")} != _meta(suite, features, digest):
+        if {k: meta.get(k) for k in ("suite", "states_sha256", "features")} != _meta(suite, features, digest):
             return None
         found = {name: np.load(folder / f"{name}.npy", mmap_mode="r") for name in meta["shapes"]}
         for name, texts in meta.get("texts", {}).items():  # a language feature: each row's index into its texts
@@ -110,16 +127,11 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     """Render the stored states of `dataset` (every one, or each episode's every `every`-th) as `suite`
     observes them; returns the cache's meta record."""
     check_renderable(suite)
-    try:
-        digest = hashlib.sha256(dataset.read_bytes()).hexdigest()
-    except OSError as exc:
-        raise UserError(f"dataset {dataset} cannot be read: {exc.strerror}") from None
+    digest = states_digest(dataset)
     task = suite.make_task()
     if not callable(getattr(task, "restore", None)):
         raise UserError(f"task '{suite.task}' cannot restore a stored state, so its demonstrations cannot be rendered")
     with np.load(dataset) as data:
-        if "state" not in data:
-            raise UserError(f"dataset {dataset} keeps no simulator states to render from")
         states = np.asarray(data["state"])[rendered_rows(np.asarray(data["episode_ends"]), every)]
     total = len(states)
     shapes = {f.name: (f.shape, np.dtype(f.dtype)) if f.kind != "language" else ((), np.dtype(np.int16))
@@ -159,9 +171,10 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     return meta
 
 
-def demo_frames(suite: SuiteSpec, features: Sequence[Feature], dataset: Path, digest: str,
+def demo_frames(suite: SuiteSpec, features: Sequence[Feature], dataset: Path,
                 workers: int = 2, every: int = 1) -> dict[str, np.ndarray]:
     """The suite's observation of the rendered dataset rows, rendered first if the cache lacks them."""
+    digest = states_digest(dataset)
     found = cached(suite, features, digest, every)
     if found is None:
         render_demos(suite, dataset, workers, every=every)

@@ -134,6 +134,22 @@ def test_an_image_policy_trains_end_to_end_from_rendered_demonstrations(cli, iso
     assert code == 2 and "--init-encoders" in err
 
 
+def test_the_frame_cache_is_keyed_by_the_stored_states_not_the_actions(tmp_path: Path) -> None:
+    from inspo_bench.errors import UserError
+    from inspo_bench.frames import states_digest
+
+    rng = np.random.default_rng(0)
+    state, ends = rng.normal(size=(12, 5)), np.array([5, 12])
+    for name, action in (("a", rng.normal(size=(12, 2))), ("b", rng.normal(size=(12, 2)))):
+        np.savez(tmp_path / f"{name}.npz", state=state, action=action, episode_ends=ends)
+    np.savez(tmp_path / "c.npz", state=state + 1e-9, action=np.zeros((12, 2)), episode_ends=ends)
+    (tmp_path / "d.npz").write_bytes(b"not a zip")
+    assert states_digest(tmp_path / "a.npz") == states_digest(tmp_path / "b.npz")  # relabelled actions
+    assert states_digest(tmp_path / "a.npz") != states_digest(tmp_path / "c.npz")
+    with pytest.raises(UserError, match="cannot be read"):
+        states_digest(tmp_path / "d.npz")
+
+
 def test_bad_encoder_options_are_one_line_errors(cli, isolated: Path) -> None:
     dataset = _tiny_dataset(isolated / "tiny.npz", episodes=1)
     code, _, err = cli("train", "--task", "pusht", "--obs", "image", "--steps", "1", "--crop", "120",

@@ -3,7 +3,6 @@ the trials and their obstacle. Skipped without the extra (libero_gate.py says wh
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -171,7 +170,7 @@ def two_demos(tmp_path_factory: pytest.TempPathFactory, config: Path) -> Path:
 
 def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructions(cli, isolated: Path,
                                                                                   two_demos: Path) -> None:
-    from inspo_bench.frames import cached, rendered_rows
+    from inspo_bench.frames import cached, rendered_rows, states_digest
     from inspo_bench.policies.checkpoint import load_checkpoint
     from inspo_bench.spec import load_suite
 
@@ -181,7 +180,7 @@ def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructio
                        "--final-episodes", "1", "--frame-every", "4", "--out", str(isolated / "p.pt"))
     assert code == 0, err
     suite = load_suite("libero_spatial")
-    frames = cached(suite, suite.make_task().features, hashlib.sha256(dataset.read_bytes()).hexdigest(), every=4)
+    frames = cached(suite, suite.make_task().features, states_digest(dataset), every=4)
     with np.load(dataset) as data:
         ends, tasks, states = data["episode_ends"], data["task_index"], data["state"]
     rows = rendered_rows(ends, 4)  # each episode's steps 0, 4, 8, ...
@@ -199,7 +198,7 @@ def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructio
 
 def test_a_state_policy_trains_on_the_object_state_restored_from_the_stored_rows(cli, isolated: Path,
                                                                                  two_demos: Path) -> None:
-    from inspo_bench.frames import cached
+    from inspo_bench.frames import cached, states_digest
     from inspo_bench.spec import load_suite
 
     code, _, err = cli("train", "--task", "libero_spatial", "--obs", "state", "--policy", "drifting", "--dataset",
@@ -207,7 +206,7 @@ def test_a_state_policy_trains_on_the_object_state_restored_from_the_stored_rows
                        "--final-episodes", "1", "--out", str(isolated / "s.pt"))
     assert code == 0, err
     suite = load_suite("libero_spatial_state")  # LIBERO's rows are simulator states: the observation is rendered
-    frames = cached(suite, suite.make_task().features, hashlib.sha256(two_demos.read_bytes()).hexdigest())
+    frames = cached(suite, suite.make_task().features, states_digest(two_demos))
     with np.load(two_demos) as data:
         stored = data["obs"]  # what the expert saw live, beside the state it was in
     assert frames is not None and frames["state"].shape == stored.shape == (len(stored), 79)
@@ -226,10 +225,30 @@ def test_a_process_keeps_only_its_most_recently_used_worlds() -> None:
     assert built == [0, 1, 2, 3, 1]  # 0 was never dropped, 1 was (after 3 came) and was built again
 
 
-def test_the_gripper_command_holds_near_zero_and_counts_by_its_sign_beyond() -> None:
+def test_the_gripper_entry_is_a_target_level_that_robosuite_steps_toward() -> None:
     from inspo_bench.tasks.libero_spatial.sim import gripper_command
 
-    for given, sent in ((0.3, 0.0), (-0.49, 0.0), (0.6, 1.0), (-0.7, -1.0), (1.0, 1.0), (0.0, 0.0), (-1.0, -1.0)):
+    # (commanded level, current level, the sign robosuite gets): within half a step (0.1) of the target it
+    # holds, so a policy's small errors do not add up step after step
+    for given, level, sent in ((0.2, 0.2, 0.0), (0.25, 0.2, 0.0), (0.35, 0.2, 1.0), (0.2, -1.0, 1.0),
+                               (1.0, 1.0, 0.0), (-1.0, 0.2, -1.0), (0.0, 0.2, -1.0), (3.0, 0.8, 1.0)):
         action = np.array([0.1, -0.2, 0.3, 0.0, 0.05, 0.0, given])
-        snapped = gripper_command(action)
-        assert snapped[6] == sent and np.array_equal(snapped[:6], action[:6]) and action[6] == given
+        command = gripper_command(action, level, 0.2)
+        assert command[6] == sent and np.array_equal(command[:6], action[:6]) and action[6] == given
+
+def test_a_target_level_near_the_narrowed_one_keeps_the_fingers_where_they_are(tasks) -> None:
+    from inspo_bench.tasks.libero_spatial.expert import NARROW
+    from inspo_bench.tasks.libero_spatial.sim import LiberoSim
+
+    sim = LiberoSim(tasks[0], 0.05, False)
+    sim.reset(0, AWAY)
+    gripper = next(iter(sim.env.robots[0].gripper.values()))
+    still = np.zeros(7)
+    for _ in range(6):  # from open, six of robosuite's steps reach the approach's level
+        sim.step(np.r_[still[:6], NARROW])
+    assert gripper.current_action[-1] == pytest.approx(NARROW)
+    for given in (0.27, 0.15, 0.2, 0.29):  # a policy's errors around it: the fingers stay
+        sim.step(np.r_[still[:6], given])
+        assert gripper.current_action[-1] == pytest.approx(NARROW)
+    sim.step(np.r_[still[:6], -1.0])
+    assert gripper.current_action[-1] == pytest.approx(NARROW - 0.2)

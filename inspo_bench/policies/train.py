@@ -204,7 +204,7 @@ def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, window
             raise UserError(f"dataset {dataset.name} stores {windows.obs.shape[-1]} state values per step; suite "
                             f"'{suite.name}' observes {describe(spec.features)}")
         return {spec.features[0].name: windows.obs}
-    rendered = demo_frames(suite, spec.features, dataset, windows.digest, every=every)
+    rendered = demo_frames(suite, spec.features, dataset, every=every)
     return {name: np.asarray(array) if array.dtype.kind == "U" else torch.from_numpy(np.array(array))
             for name, array in rendered.items()}
 

@@ -25,8 +25,8 @@ from inspo_bench.tasks.libero_spatial.sim import BOWL, PLATE, LiberoSim
 
 __all__ = ["LiberoExpert", "Style", "run_expert"]
 
-OPEN, CLOSE, HOLD = -1.0, 1.0, 0.0  # the gripper moves 1/10 of its range per step toward open or closed, or holds
-NARROW_STEPS = 6  # closing steps at the start of the approach: fingertips about 2.3 cm either side, not 4.7
+OPEN, CLOSE = -1.0, 1.0  # gripper closing levels (the action's gripper entry is the level to go to)
+NARROW = 0.2  # the approach's level: fingertips about 2.3 cm either side, not 4.7 (6 of robosuite's steps)
 RIM = 0.047  # m: the bowl's rim radius (its wall's collision boxes)
 GRASP_Z = 0.03  # m: the grip site above the bowl's origin when pinching the rim
 APPROACH_CLEARANCE = 0.12  # m: the least height of the approach over the bowl's origin
@@ -102,10 +102,9 @@ class LiberoExpert:
             # well over the bowl (one on the cabinet stands nearly as high as the start: fingers skimming its
             # rim on the way push it off)
             target = np.array([*grasp[:2], max(grasp[2] + s.hover, self.start_z, bowl[2] + APPROACH_CLEARANCE)])
-            narrowing = CLOSE if self.timer <= NARROW_STEPS else HOLD
-            return self._toward(sim, target, narrowing, s.speed, "descend")
+            return self._toward(sim, target, NARROW, s.speed, "descend")
         if self.phase == "descend":
-            return self._toward(sim, grasp, HOLD, 0.7 * s.speed, "grasp")
+            return self._toward(sim, grasp, NARROW, 0.7 * s.speed, "grasp")
         if self.phase == "grasp":
             if self.timer > GRIP_STEPS:
                 self._next("lift")

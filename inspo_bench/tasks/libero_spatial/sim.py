@@ -31,8 +31,7 @@ RENDERED_GROUP = 1  # robosuite's visual geoms: drawn by every camera
 SETTLE_STEPS = 10  # no-op steps after loading an initial state (its objects start a few cm above their support)
 PLACEMENT_SEED = 0
 BOWL, OTHER_BOWL, PLATE = "akita_black_bowl_1", "akita_black_bowl_2", "plate_1"  # the same in all 10 tasks
-GRIPPER = 6  # the action's gripper entry
-GRIP_DEAD_BAND = 0.5  # a gripper action closer to 0 than this holds the fingers where they are
+GRIPPER = 6  # the action's gripper entry: the closing level to go to, -1 open, 1 closed
 
 
 def make_env(task: TaskInfo, obstacle_radius: float, rendered: bool) -> Any:
@@ -76,18 +75,19 @@ def seeded_placements(seed: int) -> Iterator[None]:
         np.random.set_state(saved)
 
 
-def gripper_command(action: np.ndarray) -> np.ndarray:
-    """The action with its gripper entry snapped to close (1), hold (0) or open (-1) at +-GRIP_DEAD_BAND, as
-    every step of a LIBERO arm sends it (expert, rehearsal and policy alike).
+def gripper_command(action: np.ndarray, level: float, speed: float) -> np.ndarray:
+    """The action with its gripper entry, a target closing level in [-1, 1], turned into the step robosuite
+    takes: close (1) or open (-1) toward the target, or hold (0) within half a step of it.
 
-    robosuite moves the Panda's fingers by the sign of the gripper action, full speed for any value off zero;
-    the expert holds its half-closed approach with exactly 0, which a learned policy never outputs, so
-    without the band its 0.3s close the fingers on the way down and the policy then acts as if it carried
-    the bowl. The expert's own -1 / 0 / 1 pass unchanged."""
-    snapped = np.array(action, dtype=np.float64)
-    grip = snapped[GRIPPER]
-    snapped[GRIPPER] = 0.0 if abs(grip) < GRIP_DEAD_BAND else np.sign(grip)
-    return snapped
+    robosuite moves the Panda's fingers by the sign of the gripper entry, `speed` of the level per step at
+    any value off zero, so the entry commands a velocity that adds up: a learned policy's small errors on
+    it (0.3 where the expert held with 0) closed the fingers on the way down, and from there it acted as
+    if it carried the bowl. As a target level its errors stay as small as they are. Every step of a LIBERO
+    arm sends it (expert, rehearsal and policy alike); the expert's -1 and 1 step as before."""
+    command = np.array(action, dtype=np.float64)
+    gap = float(np.clip(command[GRIPPER], -1.0, 1.0)) - level
+    command[GRIPPER] = 0.0 if not np.isfinite(gap) or abs(gap) <= speed / 2 else np.sign(gap)
+    return command
 
 
 class LiberoSim(ArmSim):
@@ -102,7 +102,8 @@ class LiberoSim(ArmSim):
         self._trial = (0, np.zeros(3))
 
     def step(self, action: np.ndarray) -> None:
-        super().step(gripper_command(action))
+        gripper = next(iter(self.env.robots[0].gripper.values()))
+        super().step(gripper_command(action, float(gripper.current_action[-1]), float(gripper.speed)))
 
     def reset(self, init: int, obstacle_pos: np.ndarray) -> None:
         """A fresh trial from the task's official initial state `init`, settled with the gripper open."""
