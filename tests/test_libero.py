@@ -236,13 +236,14 @@ def test_the_gripper_entry_is_a_target_level_that_robosuite_steps_toward() -> No
         command = gripper_command(action, level, 0.2)
         assert command[6] == sent and np.array_equal(command[:6], action[:6]) and action[6] == given
 
+
 def test_a_target_level_near_the_narrowed_one_keeps_the_fingers_where_they_are(tasks) -> None:
     from inspo_bench.tasks.libero_spatial.expert import NARROW
     from inspo_bench.tasks.libero_spatial.sim import LiberoSim
 
     sim = LiberoSim(tasks[0], 0.05, False)
     sim.reset(0, AWAY)
-    gripper = next(iter(sim.env.robots[0].gripper.values()))
+    gripper = sim.gripper
     still = np.zeros(7)
     for _ in range(6):  # from open, six of robosuite's steps reach the approach's level
         sim.step(np.r_[still[:6], NARROW])

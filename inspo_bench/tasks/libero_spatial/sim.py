@@ -80,10 +80,10 @@ def gripper_command(action: np.ndarray, level: float, speed: float) -> np.ndarra
     takes: close (1) or open (-1) toward the target, or hold (0) within half a step of it.
 
     robosuite moves the Panda's fingers by the sign of the gripper entry, `speed` of the level per step at
-    any value off zero, so the entry commands a velocity that adds up: a learned policy's small errors on
-    it (0.3 where the expert held with 0) closed the fingers on the way down, and from there it acted as
-    if it carried the bowl. As a target level its errors stay as small as they are. Every step of a LIBERO
-    arm sends it (expert, rehearsal and policy alike); the expert's -1 and 1 step as before."""
+    any value off zero, so that entry commands a velocity whose errors add up: a learned policy's few
+    closing steps too many shut the fingers before the bowl, and from there it acted as if it carried it.
+    As a target level its errors stay as small as they are. Every step of a LIBERO arm sends it (expert,
+    rehearsal and policy alike)."""
     command = np.array(action, dtype=np.float64)
     gap = float(np.clip(command[GRIPPER], -1.0, 1.0)) - level
     command[GRIPPER] = 0.0 if not np.isfinite(gap) or abs(gap) <= speed / 2 else np.sign(gap)
@@ -101,9 +101,13 @@ class LiberoSim(ArmSim):
         self.init_states = task.init_states()
         self._trial = (0, np.zeros(3))
 
+    @property
+    def gripper(self) -> Any:
+        """The Panda's gripper model: its `current_action[-1]` is the closing level, `speed` a step's change."""
+        return next(iter(self.env.robots[0].gripper.values()))
+
     def step(self, action: np.ndarray) -> None:
-        gripper = next(iter(self.env.robots[0].gripper.values()))
-        super().step(gripper_command(action, float(gripper.current_action[-1]), float(gripper.speed)))
+        super().step(gripper_command(action, float(self.gripper.current_action[-1]), float(self.gripper.speed)))
 
     def reset(self, init: int, obstacle_pos: np.ndarray) -> None:
         """A fresh trial from the task's official initial state `init`, settled with the gripper open."""
