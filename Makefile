@@ -96,12 +96,12 @@ can-data: install
 	$(PY) -m inspo_bench.tasks.arm.rollout can
 	$(BENCH) scenes can --seed 0 --n 50 --workers 2 --format json > suites/can_scenes.json
 
-# LIBERO-Spatial (the [libero] extra): 500 expert demonstrations (50 per task; resumable, ~30 min with 2
+# LIBERO-Spatial (the [libero] extra): 500 expert demonstrations (50 per task; resumable, ~15 min with 2
 # workers here; kept under results/demos/, not committed), the rollout fit and the 50 frozen trials.
 LIBERO_DEMOS := results/demos/libero_spatial_demos.npz
 libero-data: install-libero
 	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --workers 2 --out $(LIBERO_DEMOS)
-	$(PY) -m inspo_bench.tasks.arm.rollout libero_spatial $(LIBERO_DEMOS)
+	$(PY) -m inspo_bench.tasks.arm.rollout libero_spatial $(LIBERO_DEMOS) --holdout 100 --horizon 10
 	$(BENCH) scenes libero_spatial --seed 0 --n 50 --workers 2 --format json > suites/libero_spatial_scenes.json
 
 # The state-observation Drifting policy (after libero-data; the shipped one, about 70 minutes here): three

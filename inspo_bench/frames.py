@@ -109,9 +109,10 @@ def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str,
         return None
 
 
-def check_renderable(suite: SuiteSpec) -> None:
-    """Refuse a suite whose observation the demonstrations already store row by row (one state vector)."""
-    if stores_observations(suite.make_task().features):
+def check_renderable(suite: SuiteSpec, features: Sequence[Feature] | None = None) -> None:
+    """Refuse a suite whose observation (its task's `features`, built if not given) the demonstrations already
+    store row by row (one state vector)."""
+    if stores_observations(suite.make_task().features if features is None else features):
         raise UserError(f"suite '{suite.name}' observes state vectors, which the demonstrations already hold; "
                         f"render an image suite (e.g. {suite.name}_image)")
 
@@ -126,9 +127,9 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
                  on_progress: Callable[[int, int], None] | None = None, every: int = 1) -> dict[str, Any]:
     """Render the stored states of `dataset` (every one, or each episode's every `every`-th) as `suite`
     observes them; returns the cache's meta record."""
-    check_renderable(suite)
-    digest = states_digest(dataset)
     task = suite.make_task()
+    check_renderable(suite, task.features)
+    digest = states_digest(dataset)
     if not callable(getattr(task, "restore", None)):
         raise UserError(f"task '{suite.task}' cannot restore a stored state, so its demonstrations cannot be rendered")
     with np.load(dataset) as data:

@@ -13,7 +13,7 @@ from inspo_bench.errors import UserError
 from inspo_bench.parallel import imap_unordered
 from inspo_bench.spec import Scene, SuiteSpec, read_scenes, scenes_json
 
-GENERATOR_VERSION = 1  # bump when a generator changes, so stale caches are not reused
+GENERATOR_VERSION = 1  # bump when the cache's layout changes; a task's own generator has its scene_version
 
 
 def cache_dir() -> Path:
@@ -58,7 +58,8 @@ def _read_cache(path: Path, task: str, seed: int) -> dict[int, Scene]:
         data = json.loads(path.read_text())
     except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):
         return {}
-    if data.get("generator") != GENERATOR_VERSION or data.get("task") != task or data.get("scene_seed") != seed:
+    if (data.get("generator") != GENERATOR_VERSION or data.get("task") != task or data.get("scene_seed") != seed
+            or data.get("scene_version", 1) != registry.task_package(task).scene_version):
         return {}
     try:
         return {int(e["index"]): Scene.from_dict(e) for e in data["scenes"]}
@@ -71,6 +72,7 @@ def _write_cache(path: Path, task: str, seed: int, scenes: dict[int, Scene]) -> 
     ordered = [scenes[i] for i in sorted(scenes)]
     body = json.loads(scenes_json(task, seed, ordered))
     body["generator"] = GENERATOR_VERSION
+    body["scene_version"] = registry.task_package(task).scene_version
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(body, indent=1))
     tmp.replace(path)

@@ -51,3 +51,22 @@ def test_scenes_command_prints_the_same_scenes_twice(cli) -> None:
     data = json.loads(first)
     assert data["scene_seed"] == 4242 and len(data["scenes"]) == 2
     assert all(len(s["regions"]) == 2 for s in data["scenes"])
+
+
+def test_cached_scenes_of_an_older_generator_version_are_generated_again(isolated, monkeypatch) -> None:
+    """A task whose generator changed bumps its scene_version: its cached scenes are not reused."""
+    from dataclasses import replace
+
+    from inspo_bench import registry, scenestore
+
+    first = scenestore.generated_scenes("pusht", 4242, 1)
+    cache = scenestore.cache_dir() / "pusht-seed4242.json"
+    body = json.loads(cache.read_text())
+    body["scenes"][0]["seed"] += 1  # what an older generator would have made
+    cache.write_text(json.dumps(body))
+    assert scenestore.generated_scenes("pusht", 4242, 1)[0].seed == first[0].seed + 1  # same version: reused
+    shipped = registry.task_package
+    newer = shipped("pusht").scene_version + 1
+    monkeypatch.setattr(registry, "task_package", lambda name: replace(shipped(name), scene_version=newer))
+    assert scenestore.generated_scenes("pusht", 4242, 1)[0].seed == first[0].seed
+    assert json.loads(cache.read_text())["scene_version"] == newer

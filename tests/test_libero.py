@@ -253,3 +253,18 @@ def test_a_target_level_near_the_narrowed_one_keeps_the_fingers_where_they_are(t
         assert gripper.current_action[-1] == pytest.approx(NARROW)
     sim.step(np.r_[still[:6], -1.0])
     assert gripper.current_action[-1] == pytest.approx(NARROW - 0.2)
+
+
+def test_the_expert_pinches_first_the_rim_point_of_its_tasks_order(tasks) -> None:
+    """Task 4's bowl sits in a drawer: from its first initial state only some rim points lift it, and the task's
+    order puts first the one that lifts from the most initial states, so its demonstrations agree."""
+    from inspo_bench.tasks.libero_spatial.expert import RIM_CANDIDATES, RIM_ORDER, LiberoExpert, Style
+    from inspo_bench.tasks.libero_spatial.sim import LiberoSim
+
+    sim = LiberoSim(tasks[4], 0.05, False)
+    sim.reset(0, AWAY)
+    expert = LiberoExpert(Style.nominal(), np.random.default_rng(0))
+    first = RIM_CANDIDATES[RIM_ORDER[4][0]]
+    assert first != RIM_CANDIDATES[0] and expert.lifts(sim, *first) and not expert.lifts(sim, *RIM_CANDIDATES[0])
+    expert.act(sim)
+    assert expert.rim == first

@@ -57,6 +57,20 @@ def test_nominal_parentheses_come_from_the_same_checkpoint(cli, isolated) -> Non
     assert pd.isna(row["nominal"])
 
 
+def test_runs_of_a_retrained_policy_show_their_checkpoint(cli, isolated) -> None:
+    """Two runs of one configuration from different checkpoints read apart in Param., not as twin rows."""
+    import sqlite3
+
+    run = ("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1")
+    assert cli(*run)[0] == 0
+    with sqlite3.connect(isolated / "test.db") as db:  # as if that run had used an older checkpoint
+        db.execute("update runs set checkpoint_sha256 = 'abcdef0123456789', config_hash = 'older', "
+                   "config = json_set(config, '$.checkpoint_sha256', 'abcdef0123456789')")
+    assert cli(*run)[0] == 0  # the current checkpoint's own run
+    params = sorted(pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))["param"])
+    assert params == ["ckpt abcdef01", "ckpt toy-poli"]
+
+
 def test_a_database_with_only_nominal_runs_is_a_one_line_error(cli) -> None:
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1", "--nominal")[0] == 0
     code, _, error = cli("table", "--suite", "pusht")

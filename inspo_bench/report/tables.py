@@ -223,6 +223,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
             "method": method_label(run["steerer"], run["policy"]) + variant_label(run["config"]),
             "steerer": run["steerer"],
             "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
+            "_checkpoint": run["checkpoint_sha256"],
             "_order": getattr(steerer_info(run["steerer"]), "order", 9),
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
             "param_base": param_label(run["steerer"], run["params"]),
@@ -241,7 +242,7 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
         return pd.DataFrame()
     frame = _label_differences(pd.DataFrame(rows))
     return frame.sort_values(["suite", "scene_set", "_order", "policy", "nfe", "_param_key", "param"]).drop(
-        columns=["_order", "_param_key", "_params"])
+        columns=["_order", "_param_key", "_params", "_checkpoint"])
 
 
 def suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
@@ -256,7 +257,8 @@ def suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
 
 
 def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
-    """Rows that would read the same get the parameters that tell them apart in Param. (e.g. `max_radius=0`).
+    """Rows that would read the same get what tells them apart in Param.: the parameters that differ (e.g.
+    `max_radius=0`), and the checkpoint's sha256 prefix where a database holds runs of a retrained policy.
 
     A stored run that predates a parameter had the value the steerer declares in `introduced`."""
     keys = ["suite", "scene_set", "steerer", "policy", "nfe", "param"]
@@ -268,10 +270,12 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
         defaults = suite_defaults(group["steerer"].iloc[0], group["suite"].iloc[0])
         params = {i: {**introduced, **p} for i, p in group["_params"].items()}
         differing = differing_keys(list(params.values()))
-        if not differing:  # the same parameters (another steerer version): nothing to add
+        retrained = group["_checkpoint"].nunique(dropna=False) > 1
+        if not differing and not retrained:  # the same parameters (another steerer version): nothing to add
             continue
         for i, p in params.items():
-            extra = ", ".join(format_param(k, p.get(k)) for k in differing)
+            extra = ", ".join([format_param(k, p.get(k)) for k in differing]
+                              + ([f"ckpt {(group.at[i, '_checkpoint'] or '?')[:8]}"] if retrained else []))
             frame.at[i, "variant"] = extra
             frame.at[i, "variant_default"] = all(p.get(k) == defaults.get(k) for k in differing)
             frame.at[i, "param"] = extra if frame.at[i, "param"] == "--" else f"{frame.at[i, 'param']}, {extra}"

@@ -84,7 +84,7 @@ class ArmSim:
     def place(self, joint: str, xy: tuple[float, float], yaw: float, obstacle_pos: np.ndarray) -> None:
         """A fresh trial: the object's free joint at (x, y, its resting height) turned by yaw about z."""
         self.obs = self.env.reset()
-        self._forget_previous_episode()
+        self.start_from(self._initial_state)
         qpos = self.env.sim.data.get_joint_qpos(joint).copy()
         half = yaw / 2
         qpos[:2] = xy
@@ -109,12 +109,12 @@ class ArmSim:
         return np.concatenate([o["robot0_eef_pos"], o["robot0_eef_quat"], o["robot0_gripper_qpos"],
                                o["object-state"]]).astype(np.float32)
 
-    def _forget_previous_episode(self) -> None:
-        """A soft reset keeps state of the previous episode (the gripper integrates its commands in
-        current_action; MuJoCo warm-starts its solver): restore the first reset's simulator state, clear
-        the warm start, re-anchor the controllers and open the gripper."""
+    def start_from(self, state: np.ndarray) -> None:
+        """Begin an episode at a flattened simulator state, forgetting the previous one: a soft reset keeps
+        some of it (the gripper integrates its commands in current_action; MuJoCo warm-starts its solver),
+        so restore the state, clear the warm start, re-anchor the controllers and open the gripper."""
         sim = self.env.sim
-        sim.set_state_from_flattened(self._initial_state)
+        sim.set_state_from_flattened(state)
         sim.data.qacc_warmstart[:] = 0.0
         sim.forward()
         robot = self.env.robots[0]

@@ -4,4 +4,6 @@ across the carry: the simulator, the policy's cameras, a scripted expert, trials
 from inspo_bench.tasks.base import TaskPackage
 
 # 50 demonstrations per task: episode i is task i % 10 from its official initial state (i // 10) % 50.
-PACKAGE = TaskPackage.shipped(__name__, "LiberoSpatialTask", score_label="SR", length_unit="m", demo_episodes=500)
+# Scene version 2: the obstacle's path follows the expert's nominal carry, which the per-task rim order moved.
+PACKAGE = TaskPackage.shipped(__name__, "LiberoSpatialTask", score_label="SR", length_unit="m", demo_episodes=500,
+                              scene_version=2)

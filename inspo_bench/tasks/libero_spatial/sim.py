@@ -111,9 +111,8 @@ class LiberoSim(ArmSim):
 
     def reset(self, init: int, obstacle_pos: np.ndarray) -> None:
         """A fresh trial from the task's official initial state `init`, settled with the gripper open."""
-        self._initial_state = self.init_states[init]
         self._trial = (init, np.array(obstacle_pos, dtype=np.float64))
-        self._forget_previous_episode()
+        self.start_from(self.init_states[init])
         self._restart_clocks()
         self.move_obstacle(obstacle_pos)
         self.env.sim.forward()
