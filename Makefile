@@ -122,7 +122,7 @@ paper-libero-state: install-libero
 	$(BENCH) run --suite libero_spatial_state --steerer inspo --np 8,32 --workers 2
 	$(BENCH) table --suite libero_spatial_state
 
-# Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,717 frames,
+# Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,549 frames,
 # 1.8 GB), the Drifting policy end to end, then its flow-matching twin on the Drifting policy's image
 # encoders, frozen (their features computed once).
 LIBERO_TRAIN := --task libero_spatial --obs image --dataset $(LIBERO_DEMOS) --frame-every 4

@@ -1,7 +1,7 @@
-"""From how many of a LIBERO-Spatial task's 50 official initial states each rim point lifts the bowl: the
-measurement behind the expert's per-task order of rim points (`expert.RIM_ORDER`).
+"""From how many of a LIBERO-Spatial task's official initial states each rim point lifts the bowl: the
+measurement behind the expert's per-task order of rim points (`expert.RIM_ORDER`, from the first 20).
 
-    python benchmarks/libero_rim_points.py [--tasks 0-9|4,6,9] [--inits 50] [--workers 2]
+    python benchmarks/libero_rim_points.py [--tasks 0-9|4,6,9] [--inits 20] [--workers 2]
     python benchmarks/libero_rim_points.py --demos results/demos/libero_spatial_demos.npz
 
 Rehearses the nominal-style grasp at each of the six rim points (side in y x angle) from each initial
@@ -28,6 +28,7 @@ EEF, BOWL_OBS = slice(0, 3), slice(9, 12)  # the low-dim observation's eef and f
 
 
 def lifts_per_point(task: int, inits: int) -> list[int]:
+    """Per rim point, from how many of the task's first `inits` initial states its grasp lifts the bowl."""
     sim = shared_world(task)
     counts = [0] * len(RIM_CANDIDATES)
     for init in range(inits):
@@ -65,7 +66,7 @@ def task_list(text: str) -> list[int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", default=f"0-{TASKS - 1}", help="tasks, e.g. 4 or 4,6,9 or 0-9")
-    parser.add_argument("--inits", type=int, default=50, help="the first N official initial states")
+    parser.add_argument("--inits", type=int, default=20, help="the first N official initial states (of 50)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--demos", type=Path, default=None, help="count a demonstrations file's grasps instead")
     args = parser.parse_args()
@@ -75,7 +76,8 @@ def main() -> None:
     print(header if args.demos else header + "  order", flush=True)
     if args.demos is not None:
         for task, row in pinched_per_point(args.demos).items():
-            print(f"{task:4d}  " + "  ".join(f"{c:11d}" for c in row))
+            if task in tasks:
+                print(f"{task:4d}  " + "  ".join(f"{c:11d}" for c in row))
         return
     with ProcessPoolExecutor(args.workers) as pool:
         for task, row in zip(tasks, pool.map(lifts_per_point, tasks, [args.inits] * len(tasks)), strict=True):

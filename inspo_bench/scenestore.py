@@ -84,4 +84,11 @@ def suite_scenes(suite: SuiteSpec, n: int | None, scene_seed: int | None,
     if scene_seed is None:
         return frozen_scenes(suite, n or suite.n_scenes)
     scenes = generated_scenes(suite.task, scene_seed, n or suite.n_scenes, workers)
-    return scenes, f"seed:{scene_seed}:g{GENERATOR_VERSION}"
+    return scenes, generated_set_id(suite.task, scene_seed)
+
+
+def generated_set_id(task: str, seed: int) -> str:
+    """The id a generated scene set goes by in a run's config: a newer scene generator makes other runs (a
+    version-1 generator keeps the id it always had, so runs before versions existed still resume)."""
+    version = registry.task_package(task).scene_version
+    return f"seed:{seed}:g{GENERATOR_VERSION}" + (f":v{version}" if version > 1 else "")

@@ -70,3 +70,20 @@ def test_cached_scenes_of_an_older_generator_version_are_generated_again(isolate
     monkeypatch.setattr(registry, "task_package", lambda name: replace(shipped(name), scene_version=newer))
     assert scenestore.generated_scenes("pusht", 4242, 1)[0].seed == first[0].seed
     assert json.loads(cache.read_text())["scene_version"] == newer
+    body = json.loads(cache.read_text())
+    del body["scene_version"]  # a cache written before versions existed is version 1
+    body["scenes"][0]["seed"] += 1
+    cache.write_text(json.dumps(body))
+    assert scenestore.generated_scenes("pusht", 4242, 1)[0].seed == first[0].seed
+
+
+def test_a_newer_scene_generator_names_another_scene_set(monkeypatch) -> None:
+    """Runs on a newer generator's scenes must not resume (or replay) those of an older one."""
+    from dataclasses import replace
+
+    from inspo_bench import registry, scenestore
+
+    assert scenestore.generated_set_id("pusht", 3) == "seed:3:g1"  # version 1: the id runs always had
+    shipped = registry.task_package
+    monkeypatch.setattr(registry, "task_package", lambda name: replace(shipped(name), scene_version=2))
+    assert scenestore.generated_set_id("pusht", 3) == "seed:3:g1:v2"

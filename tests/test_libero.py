@@ -268,3 +268,4 @@ def test_the_expert_pinches_first_the_rim_point_of_its_tasks_order(tasks) -> Non
     assert first != RIM_CANDIDATES[0] and expert.lifts(sim, *first) and not expert.lifts(sim, *RIM_CANDIDATES[0])
     expert.act(sim)
     assert expert.rim == first
+    assert all(sorted(order) == list(range(len(RIM_CANDIDATES))) for order in RIM_ORDER.values())  # each tries all

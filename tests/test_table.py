@@ -58,7 +58,8 @@ def test_nominal_parentheses_come_from_the_same_checkpoint(cli, isolated) -> Non
 
 
 def test_runs_of_a_retrained_policy_show_their_checkpoint(cli, isolated) -> None:
-    """Two runs of one configuration from different checkpoints read apart in Param., not as twin rows."""
+    """Two runs of one configuration from different checkpoints read apart in Param., not as twin rows, and the
+    policy's other rows say which checkpoint they ran."""
     import sqlite3
 
     run = ("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1")
@@ -67,8 +68,10 @@ def test_runs_of_a_retrained_policy_show_their_checkpoint(cli, isolated) -> None
         db.execute("update runs set checkpoint_sha256 = 'abcdef0123456789', config_hash = 'older', "
                    "config = json_set(config, '$.checkpoint_sha256', 'abcdef0123456789')")
     assert cli(*run)[0] == 0  # the current checkpoint's own run
-    params = sorted(pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))["param"])
-    assert params == ["ckpt abcdef01", "ckpt toy-poli"]
+    assert cli(*run, "--steerer", "best_of_n", "--n", "2")[0] == 0  # a steerer run on the current one only
+    table = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))
+    current = sorted(table["param"])[-1].removeprefix("ckpt ")
+    assert sorted(table["param"]) == ["N=2, ckpt " + current, "ckpt abcdef012345", "ckpt " + current]
 
 
 def test_a_database_with_only_nominal_runs_is_a_one_line_error(cli) -> None:

@@ -258,24 +258,24 @@ def suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
 
 def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
     """Rows that would read the same get what tells them apart in Param.: the parameters that differ (e.g.
-    `max_radius=0`), and the checkpoint's sha256 prefix where a database holds runs of a retrained policy.
+    `max_radius=0`), and the checkpoint's sha256 prefix on every row of a policy the database holds runs of
+    more than one checkpoint of (a retrained policy), so that no row of either checkpoint reads unlabelled.
 
     A stored run that predates a parameter had the value the steerer declares in `introduced`."""
+    retrained = frame.groupby(["suite", "scene_set", "policy"], dropna=False)["_checkpoint"].transform(
+        lambda sha: sha.nunique(dropna=False) > 1).astype(bool)
     keys = ["suite", "scene_set", "steerer", "policy", "nfe", "param"]
     for _, group in frame.groupby(keys, dropna=False):
-        if len(group) < 2:
-            continue
         found = steerer_info(group["steerer"].iloc[0])
         introduced = getattr(found, "introduced", {})
         defaults = suite_defaults(group["steerer"].iloc[0], group["suite"].iloc[0])
         params = {i: {**introduced, **p} for i, p in group["_params"].items()}
-        differing = differing_keys(list(params.values()))
-        retrained = group["_checkpoint"].nunique(dropna=False) > 1
-        if not differing and not retrained:  # the same parameters (another steerer version): nothing to add
+        differing = differing_keys(list(params.values())) if len(group) > 1 else []
+        if not differing and not retrained[group.index].any():  # nothing tells these rows apart: add nothing
             continue
         for i, p in params.items():
             extra = ", ".join([format_param(k, p.get(k)) for k in differing]
-                              + ([f"ckpt {(group.at[i, '_checkpoint'] or '?')[:8]}"] if retrained else []))
+                              + ([f"ckpt {(frame.at[i, '_checkpoint'] or '?')[:12]}"] if retrained[i] else []))
             frame.at[i, "variant"] = extra
             frame.at[i, "variant_default"] = all(p.get(k) == defaults.get(k) for k in differing)
             frame.at[i, "param"] = extra if frame.at[i, "param"] == "--" else f"{frame.at[i, 'param']}, {extra}"

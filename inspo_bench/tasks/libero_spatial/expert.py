@@ -38,7 +38,7 @@ REHEARSAL_STEPS = 150  # steps a rehearsal of the grasp may take to reach the ca
 RIM_CANDIDATES = tuple((side, angle) for angle in (0.0, 0.45, -0.45) for side in (1.0, -1.0))
 # Per task, the order in which to try them: most lifts first over the first 20 official initial states
 # (benchmarks/libero_rim_points.py), where the fixed order split a task's demonstrations between points.
-RIM_ORDER = {4: (4, 0, 3, 2, 1, 5), 6: (0, 2, 4, 3, 1, 5), 9: (1, 3, 5, 0, 2, 4)}
+RIM_ORDER: dict[int, tuple[int, ...]] = {4: (4, 0, 3, 2, 1, 5), 6: (0, 2, 4, 3, 1, 5), 9: (1, 3, 5, 0, 2, 4)}
 FIXED_ORDER = tuple(range(len(RIM_CANDIDATES)))  # the other tasks' demonstrations all pinch the first point
 LIFTED = 0.03  # m: the bowl risen this far above its start by the carry means the grasp holds
 PHASE_CAP = 60  # steps after which a move counts as done even short of its target
