@@ -266,13 +266,15 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
         lambda sha: sha.nunique(dropna=False) > 1).astype(bool)
     keys = ["suite", "scene_set", "steerer", "policy", "nfe", "param"]
     for _, group in frame.groupby(keys, dropna=False):
-        found = steerer_info(group["steerer"].iloc[0])
-        introduced = getattr(found, "introduced", {})
-        defaults = suite_defaults(group["steerer"].iloc[0], group["suite"].iloc[0])
-        params = {i: {**introduced, **p} for i, p in group["_params"].items()}
-        differing = differing_keys(list(params.values())) if len(group) > 1 else []
-        if not differing and not retrained[group.index].any():  # nothing tells these rows apart: add nothing
+        labelled = bool(retrained[group.index].any())
+        if len(group) < 2 and not labelled:  # a row of its own, one checkpoint: nothing to tell apart
             continue
+        introduced = getattr(steerer_info(group["steerer"].iloc[0]), "introduced", {})
+        params = {i: {**introduced, **p} for i, p in group["_params"].items()}
+        differing = differing_keys(list(params.values()))
+        if not differing and not labelled:  # the same parameters (another steerer version): nothing to add
+            continue
+        defaults = suite_defaults(group["steerer"].iloc[0], group["suite"].iloc[0])
         for i, p in params.items():
             extra = ", ".join([format_param(k, p.get(k)) for k in differing]
                               + ([f"ckpt {(frame.at[i, '_checkpoint'] or '?')[:12]}"] if retrained[i] else []))
