@@ -104,8 +104,8 @@ libero-data: install-libero
 	$(PY) -m inspo_bench.tasks.arm.rollout libero_spatial $(LIBERO_DEMOS) --holdout 100 --horizon 10
 	$(BENCH) scenes libero_spatial --seed 0 --n 50 --workers 2 --format json > suites/libero_spatial_scenes.json
 
-# The state-observation Drifting policy (after libero-data; the shipped one, about 70 minutes here): three
-# legs, each continuing the last, the third at half the learning rate; then its runs on the 50 trials.
+# The state-observation Drifting policy (after libero-data; the shipped one, about 2 hours here): four
+# legs, each continuing the last, the last two at lower learning rates; then its runs on the 50 trials.
 LIBERO_STATE := --task libero_spatial --obs state --policy drifting --dataset $(LIBERO_DEMOS) --eval-every 0 \
   --final-episodes 10
 policies-libero-state: install-libero
@@ -113,7 +113,9 @@ policies-libero-state: install-libero
 	$(BENCH) train $(LIBERO_STATE) --minutes 15 --out results/ckpt/state_15.pt > results/logs/train_libero_state.log 2>&1
 	$(BENCH) train $(LIBERO_STATE) --minutes 30 --init results/ckpt/state_15.pt --out results/ckpt/state_45.pt \
 	  >> results/logs/train_libero_state.log 2>&1
-	$(BENCH) train $(LIBERO_STATE) --minutes 22 --lr 1.5e-4 --init results/ckpt/state_45.pt \
+	$(BENCH) train $(LIBERO_STATE) --minutes 22 --lr 1.5e-4 --init results/ckpt/state_45.pt --out results/ckpt/state_67.pt \
+	  >> results/logs/train_libero_state.log 2>&1
+	$(BENCH) train $(LIBERO_STATE) --minutes 60 --lr 1e-4 --init results/ckpt/state_67.pt \
 	  --out inspo_bench/checkpoints/libero_spatial_state_drifting.pt >> results/logs/train_libero_state.log 2>&1
 paper-libero-state: install-libero
 	$(BENCH) run --suite libero_spatial_state --steerer none --nominal --workers 2

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from inspo_bench.demos import episode_bounds
 from inspo_bench.tasks.libero_spatial.expert import RIM_CANDIDATES, LiberoExpert, Style
 from inspo_bench.tasks.libero_spatial.scenes import NO_OBSTACLE, TASKS, shared_world
 from inspo_bench.tasks.libero_spatial.sim import GRIPPER
@@ -44,7 +45,7 @@ def pinched_per_point(demos: Path) -> dict[int, list[int]]:
     data = np.load(demos)
     obs, action, ends = data["obs"], data["action"], data["episode_ends"]
     counts = {task: [0] * len(RIM_CANDIDATES) for task in range(TASKS)}
-    for start, end, task in zip(np.concatenate([[0], ends[:-1]]), ends, data["task_index"], strict=True):
+    for (start, end), task in zip(episode_bounds(ends), data["task_index"], strict=True):
         grasp = start + int(np.argmax(action[start:end, GRIPPER] > 0.9))
         offset = obs[grasp, EEF] - obs[grasp, BOWL_OBS]
         side, angle = float(np.sign(offset[1])), float(np.arctan2(offset[0], abs(offset[1])))

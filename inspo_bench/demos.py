@@ -20,6 +20,13 @@ from inspo_bench.parallel import imap_unordered
 from inspo_bench.registry import task_package
 
 
+def episode_bounds(ends: np.ndarray) -> np.ndarray:
+    """(first row, one past the last) of each episode in a dataset's concatenated arrays, from its
+    `episode_ends`: (n, 2)."""
+    ends = np.asarray(ends, dtype=np.int64)
+    return np.stack([np.concatenate([[0], ends[:-1]]), ends], axis=1)
+
+
 def _episode(job: tuple[str, int, int]) -> dict[str, Any]:
     task, seed, index = job
     return task_package(task).demos()(seed, index)

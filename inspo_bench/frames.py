@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.lib.format import open_memmap
 
+from inspo_bench.demos import episode_bounds
 from inspo_bench.errors import UserError
 from inspo_bench.features import Feature, describe
 from inspo_bench.parallel import imap_unordered
@@ -62,8 +63,7 @@ def rendered_rows(episode_ends: np.ndarray, every: int) -> np.ndarray:
     (all rows for 1), so windows observing one step can train on the rendered ones alone."""
     if every < 1:
         raise UserError(f"--frame-every must be at least 1, got {every}")
-    starts = np.concatenate([[0], episode_ends[:-1]])
-    return np.concatenate([np.arange(a, b, every) for a, b in zip(starts, episode_ends, strict=True)])
+    return np.concatenate([np.arange(a, b, every) for a, b in episode_bounds(episode_ends)])
 
 
 def _render_chunk(job: tuple[str, np.ndarray, np.ndarray]) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -5,6 +5,9 @@ parameters added since (and, before versions existed, the version itself: that i
 had, for each missing parameter, the value the steerer declares in `introduced` (the one that plans as
 before the parameter existed), so `upgrade` rewrites its stored config in today's form, and the
 database adopts the run when the rewritten config hashes to the run being asked for.
+
+A task's `task_version` counts changes to how the same actions play out (controller, gripper, success test):
+a run of an older version is another run, never resumed, and tables leave it out.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from collections.abc import Callable
 from typing import Any
 
 from inspo_bench import registry
+from inspo_bench.errors import UserError
 
 Upgrade = Callable[[dict[str, Any]], dict[str, Any] | None]
 
@@ -34,3 +38,18 @@ def stored_upgrade(steerer: Any) -> Upgrade:
                 "params": params}
 
     return upgrade
+
+
+def task_version_entry(task: str) -> dict[str, int]:
+    """What a run's config says of its task's version: nothing at version 1, so that runs from before
+    versions existed keep their ids."""
+    version = registry.task_package(task).task_version
+    return {"task_version": version} if version > 1 else {}
+
+
+def on_current_task(config: dict[str, Any]) -> bool:
+    """Whether a stored run played its task as the task plays today (a task not installed here: kept)."""
+    try:
+        return config.get("task_version", 1) == registry.task_package(config["suite"]["task"]).task_version
+    except (UserError, KeyError, TypeError):
+        return True

@@ -16,6 +16,7 @@ from inspo_bench import registry
 from inspo_bench.device import CPU, place_policy, resolve_device
 from inspo_bench.episode import EpisodeObserver, EpisodeResult, play_episode
 from inspo_bench.errors import UserError
+from inspo_bench.identity import task_version_entry
 from inspo_bench.policies.base import GenerativePolicy, check_compatible
 from inspo_bench.spec import Scene, SuiteSpec, load_suite
 
@@ -108,6 +109,7 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
         "nfe": worker.policy.nfe,
         "nominal": worker.recipe.nominal,
         "scene_seed": scene_seed,
+        **task_version_entry(worker.suite.task),
         **({"fast": True} if worker.recipe.fast else {}),  # kernels change rounding: a run of its own
         **({"device": worker.device.type} if worker.device.type != CPU else {}),  # so does another device
     }

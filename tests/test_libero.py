@@ -228,18 +228,20 @@ def test_a_process_keeps_only_its_most_recently_used_worlds() -> None:
 def test_the_gripper_entry_is_a_target_level_that_robosuite_steps_toward() -> None:
     from inspo_bench.tasks.libero_spatial.sim import gripper_command
 
-    # (commanded level, current level, the sign robosuite gets): within half a step (0.1) of the target it
-    # holds, so a policy's small errors do not add up step after step
-    for given, level, sent in ((0.2, 0.2, 0.0), (0.25, 0.2, 0.0), (0.35, 0.2, 1.0), (0.2, -1.0, 1.0),
-                               (1.0, 1.0, 0.0), (-1.0, 0.2, -1.0), (0.0, 0.2, -1.0), (3.0, 0.8, 1.0)):
+    # (commanded level, current level, the sign robosuite gets): the target is the nearest of the expert's
+    # levels (-1, 0.2, 1), and within half a step (0.1) of it the fingers hold, so a policy's errors do not
+    # add up step after step, nor does a 0.8 while carrying open the fingers
+    for given, level, sent in ((0.2, 0.2, 0.0), (0.55, 0.2, 0.0), (0.65, 0.2, 1.0), (0.2, -1.0, 1.0),
+                               (1.0, 1.0, 0.0), (0.8, 1.0, 0.0), (-1.0, 0.2, -1.0), (-0.35, 0.2, 0.0),
+                               (-0.45, 0.2, -1.0), (3.0, 0.8, 1.0)):
         action = np.array([0.1, -0.2, 0.3, 0.0, 0.05, 0.0, given])
         command = gripper_command(action, level, 0.2)
         assert command[6] == sent and np.array_equal(command[:6], action[:6]) and action[6] == given
+    assert gripper_command(np.r_[np.zeros(6), np.nan], 0.2, 0.2)[6] == 0.0  # a non-finite target: hold
 
 
 def test_a_target_level_near_the_narrowed_one_keeps_the_fingers_where_they_are(tasks) -> None:
-    from inspo_bench.tasks.libero_spatial.expert import NARROW
-    from inspo_bench.tasks.libero_spatial.sim import LiberoSim
+    from inspo_bench.tasks.libero_spatial.sim import NARROW, LiberoSim
 
     sim = LiberoSim(tasks[0], 0.05, False)
     sim.reset(0, AWAY)

@@ -74,6 +74,25 @@ def test_runs_of_a_retrained_policy_show_their_checkpoint(cli, isolated) -> None
     assert sorted(table["param"]) == ["N=2, ckpt " + current, "ckpt abcdef012345", "ckpt " + current]
 
 
+def test_a_task_whose_dynamics_changed_starts_new_runs_and_tables_only_those(cli, monkeypatch) -> None:
+    """A task's task_version counts changes to how actions play out: a run of an older version is never
+    resumed as today's, and the table shows today's runs only."""
+    from dataclasses import replace
+
+    from inspo_bench import registry
+
+    run = ("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1")
+    assert cli(*run)[0] == 0
+    shipped = registry.task_package
+    monkeypatch.setattr(registry, "task_package", lambda name: replace(shipped(name), task_version=2))
+    code, _, error = cli("table", "--suite", "pusht")
+    assert code == 2 and "no finished episodes" in error  # the version-1 run is not today's
+    code, out, _ = cli(*run)
+    assert code == 0 and "1 episodes played, 0 already done" in out
+    table = pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))
+    assert len(table) == 1
+
+
 def test_a_database_with_only_nominal_runs_is_a_one_line_error(cli) -> None:
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1", "--nominal")[0] == 0
     code, _, error = cli("table", "--suite", "pusht")

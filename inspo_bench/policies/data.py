@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from inspo_bench.demos import episode_bounds
 from inspo_bench.errors import UserError
 
 
@@ -38,8 +39,7 @@ def load_windows(path: Path, observe: int, predict: int) -> Windows:
     except (OSError, ValueError, KeyError) as exc:
         raise UserError(f"dataset {path} is unreadable: {exc}") from None
     obs_windows, act_windows, episode = [], [], []
-    starts = np.concatenate([[0], ends[:-1]])
-    for start, end in zip(starts, ends, strict=True):
+    for start, end in episode_bounds(ends):
         length = end - start
         t = np.arange(length)
         obs_windows.append(np.clip(t[:, None] + np.arange(-observe + 1, 1)[None], 0, length - 1) + start)

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
+from inspo_bench.demos import episode_bounds
 from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE
 
 DATA_DIR = Path(__file__).resolve().parents[2] / "data"
@@ -81,8 +82,7 @@ def episodes(dataset: Path, keep: slice = slice(None)) -> tuple[np.ndarray, np.n
     """The kept episodes `keep` of a demonstration dataset: observations, actions and their end indices."""
     with np.load(dataset) as data:
         obs, actions, ends = data["obs"], data["action"], data["episode_ends"]
-    starts = np.concatenate([[0], ends[:-1]])
-    pieces = [slice(int(a), int(b)) for a, b in zip(starts[keep], ends[keep], strict=True)]
+    pieces = [slice(int(a), int(b)) for a, b in episode_bounds(ends)[keep]]
     return (np.concatenate([obs[p] for p in pieces]), np.concatenate([actions[p] for p in pieces]),
             np.cumsum([p.stop - p.start for p in pieces]))
 

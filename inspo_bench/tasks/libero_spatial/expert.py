@@ -21,12 +21,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from inspo_bench.tasks.arm.expert import pose_command, run_expert
-from inspo_bench.tasks.libero_spatial.sim import BOWL, PLATE, LiberoSim
+from inspo_bench.tasks.libero_spatial.sim import BOWL, CLOSE, NARROW, OPEN, PLATE, LiberoSim
 
 __all__ = ["LiberoExpert", "Style", "run_expert"]
 
-OPEN, CLOSE = -1.0, 1.0  # gripper closing levels (the action's gripper entry is the level to go to)
-NARROW = 0.2  # the approach's level: fingertips about 2.3 cm either side, not 4.7 (6 of robosuite's steps)
 RIM = 0.047  # m: the bowl's rim radius (its wall's collision boxes)
 GRASP_Z = 0.03  # m: the grip site above the bowl's origin when pinching the rim
 APPROACH_CLEARANCE = 0.12  # m: the least height of the approach over the bowl's origin

@@ -32,6 +32,9 @@ SETTLE_STEPS = 10  # no-op steps after loading an initial state (its objects sta
 PLACEMENT_SEED = 0
 BOWL, OTHER_BOWL, PLATE = "akita_black_bowl_1", "akita_black_bowl_2", "plate_1"  # the same in all 10 tasks
 GRIPPER = 6  # the action's gripper entry: the closing level to go to, -1 open, 1 closed
+OPEN, CLOSE = -1.0, 1.0  # gripper closing levels
+NARROW = 0.2  # the approach's level: fingertips about 2.3 cm either side, not 4.7 (6 of robosuite's steps)
+GRIPPER_LEVELS = (OPEN, NARROW, CLOSE)
 
 
 def make_env(task: TaskInfo, obstacle_radius: float, rendered: bool) -> Any:
@@ -76,17 +79,23 @@ def seeded_placements(seed: int) -> Iterator[None]:
 
 
 def gripper_command(action: np.ndarray, level: float, speed: float) -> np.ndarray:
-    """The action with its gripper entry, a target closing level in [-1, 1], turned into the step robosuite
-    takes: close (1) or open (-1) toward the target, or hold (0) within half a step of it.
+    """The action with its gripper entry, a target closing level, turned into the step robosuite takes: close
+    (1) or open (-1) toward the target, or hold (0) within half a step of it. The target is the nearest of
+    GRIPPER_LEVELS, the only ones the expert commands.
 
     robosuite moves the Panda's fingers by the sign of the gripper entry, `speed` of the level per step at
     any value off zero, so that entry commands a velocity whose errors add up: a learned policy's few
     closing steps too many shut the fingers before the bowl, and from there it acted as if it carried it.
-    As a target level its errors stay as small as they are. Every step of a LIBERO arm sends it (expert,
-    rehearsal and policy alike)."""
+    As a target level its errors stay as small as they are; snapped to a level they vanish, where a target
+    of 0.8 during the carry (a policy's error, or a steered chunk's) would open the fingers a step and drop
+    the bowl. Every step of a LIBERO arm sends it (expert, rehearsal and policy alike)."""
     command = np.array(action, dtype=np.float64)
-    gap = float(np.clip(command[GRIPPER], -1.0, 1.0)) - level
-    command[GRIPPER] = 0.0 if not np.isfinite(gap) or abs(gap) <= speed / 2 else np.sign(gap)
+    given = float(command[GRIPPER])
+    if not np.isfinite(given):
+        command[GRIPPER] = 0.0
+        return command
+    gap = min(GRIPPER_LEVELS, key=lambda target: abs(target - given)) - level
+    command[GRIPPER] = 0.0 if abs(gap) <= speed / 2 else np.sign(gap)
     return command
 
 
