@@ -121,7 +121,7 @@ paper-libero-state: install-libero
 	$(BENCH) run --suite libero_spatial_state --steerer none --nominal --workers 2
 	$(BENCH) run --suite libero_spatial_state --steerer none --workers 2
 	$(BENCH) run --suite libero_spatial_state --steerer best_of_n --n 32 --workers 2
-	$(BENCH) run --suite libero_spatial_state --steerer inspo --np 8,32 --workers 2
+	$(BENCH) run --suite libero_spatial_state --steerer inspo --np 8,16,32 --workers 2
 	$(BENCH) table --suite libero_spatial_state
 
 # Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,549 frames,
