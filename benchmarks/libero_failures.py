@@ -35,15 +35,18 @@ _WORKER: Worker | None = None
 
 
 class BowlTracker:
-    """An episode observer noting the bowl's height above its start and where it ends."""
+    """An episode observer noting the bowl's height above its start (read at the first plan, before any
+    action) and where it ends."""
 
     def __init__(self, task: Any) -> None:
-        self.task, self.start_z, self.highest = task, float(task.sim.pos(BOWL)[2]), 0.0
+        self.task, self.start_z, self.highest = task, None, 0.0
 
     def planned(self, ctx: PlanContext, plan: Plan) -> None:
-        pass
+        if self.start_z is None:
+            self.start_z = float(self.task.sim.pos(BOWL)[2])
 
     def stepped(self, env_step: int, outcome: StepOutcome) -> None:
+        assert self.start_z is not None  # a plan comes before every step
         self.highest = max(self.highest, float(self.task.sim.pos(BOWL)[2]) - self.start_z)
 
     def outcome(self, success: bool) -> tuple[str, float]:
@@ -54,7 +57,7 @@ class BowlTracker:
             return "success", off
         if self.highest < LIFTED:
             return "never lifted", off
-        if bowl[2] - self.start_z >= LIFTED:
+        if self.start_z is not None and bowl[2] - self.start_z >= LIFTED:
             return "still held at the limit", off
         return ("on the plate, goal test unmet" if off < ON_PLATE else "set down off the plate"), off
 
@@ -67,9 +70,7 @@ def _init(recipe: Recipe) -> None:
 
 def _play(scene: Scene) -> dict[str, Any]:
     assert _WORKER is not None
-    task = _WORKER.task
-    task.reset(scene, constraints_on=not _WORKER.recipe.nominal)  # the tracker reads the bowl's start here
-    tracker = BowlTracker(task)
+    tracker = BowlTracker(_WORKER.task)
     result = _WORKER.play(scene, tracker)
     outcome, off = tracker.outcome(result.task_success)
     return {"trial": scene.index, "task": int(scene.init_state[0]), "outcome": outcome, "steps": result.steps,
