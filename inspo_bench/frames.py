@@ -124,12 +124,13 @@ def stores_observations(features: Sequence[Feature]) -> bool:
 
 
 def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
-                 on_progress: Callable[[int, int], None] | None = None, every: int = 1) -> dict[str, Any]:
+                 on_progress: Callable[[int, int], None] | None = None, every: int = 1,
+                 digest: str | None = None) -> dict[str, Any]:
     """Render the stored states of `dataset` (every one, or each episode's every `every`-th) as `suite`
-    observes them; returns the cache's meta record."""
+    observes them; returns the cache's meta record. `digest`: the dataset's `states_digest`, if known."""
     task = suite.make_task()
     check_renderable(suite, task.features)
-    digest = states_digest(dataset)
+    digest = digest or states_digest(dataset)
     if not callable(getattr(task, "restore", None)):
         raise UserError(f"task '{suite.task}' cannot restore a stored state, so its demonstrations cannot be rendered")
     with np.load(dataset) as data:
@@ -178,7 +179,7 @@ def demo_frames(suite: SuiteSpec, features: Sequence[Feature], dataset: Path,
     digest = states_digest(dataset)
     found = cached(suite, features, digest, every)
     if found is None:
-        render_demos(suite, dataset, workers, every=every)
+        render_demos(suite, dataset, workers, every=every, digest=digest)
         found = cached(suite, features, digest, every)
     if found is None:
         raise UserError(f"rendered demonstration frames in {cache_dir(suite, digest, every)} could not be read back")

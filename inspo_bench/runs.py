@@ -17,6 +17,7 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.exc import SQLAlchemyError
 
 from inspo_bench import db, provenance
+from inspo_bench.device import CPU
 from inspo_bench.episode import EpisodeResult
 from inspo_bench.errors import UserError
 from inspo_bench.identity import stored_upgrade
@@ -56,7 +57,7 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
               on_start: Callable[[int, int], None] | None = None,
               on_episode: Callable[[EpisodeResult], None] | None = None, nfe: int | None = None,
               executor: str = "local", ray_address: str | None = None, fast: bool = False,
-              device: str = "cpu") -> RunSummary:
+              device: str = CPU) -> RunSummary:
     """Run (or resume) one configuration over its scenes; returns what was done.
 
     `executor` says where episodes play ('local': this process or a local process pool; 'ray': actors

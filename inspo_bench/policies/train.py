@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from inspo_bench import registry
-from inspo_bench.device import CPU_DEVICE, resolve_device
+from inspo_bench.device import CPU, CPU_DEVICE, resolve_device
 from inspo_bench.errors import UserError
 from inspo_bench.features import describe
 from inspo_bench.frames import demo_frames, rendered_rows, stores_observations
@@ -69,7 +69,7 @@ class TrainConfig:
     init_encoders: str = ""  # a checkpoint of any kind whose image encoders to start from (same cameras and config)
     freeze_encoders: bool = False  # keep the image encoders as initialized; their outputs are computed once
     frame_every: int = 1  # images: render (and train on) each episode's every K-th step only (observe = 1)
-    device: str = "cpu"  # where the network trains (device.py); the data stay on the CPU, each batch moves over
+    device: str = CPU  # where the network trains (device.py); the data stay on the CPU, each batch moves over
     command: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
 

@@ -20,7 +20,7 @@ from inspo_bench import registry
 from inspo_bench.db import Episode, Run
 from inspo_bench.errors import UserError
 from inspo_bench.identity import on_current_task
-from inspo_bench.report.planning import plan_summary
+from inspo_bench.report.planning import PLANNER_KEYS, plan_summary
 from inspo_bench.steer.config import declared
 from inspo_bench.worker import variant_label
 
@@ -28,8 +28,6 @@ FORMATS = ("rich", "markdown", "latex", "csv")
 # A paper table's two column groups: the twin suite's name suffix, the base suite's label and the twin's
 # (`pusht` | `pusht_image`: State | Image; `libero_spatial` | `libero_spatial_rendered`: Not Rendered | Rendered).
 COLUMN_GROUPS = (("image", "State", "Image"), ("rendered", "Not Rendered", "Rendered"))
-PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps",
-                "held_steps")
 COLUMN_SETS = ("planner",)  # `table --columns planner`: what the planner did, from the per-step records
 
 
@@ -298,7 +296,8 @@ def display_rows(frame: pd.DataFrame, score_label: str,
     header = ["Method", "NFE", "Param.", score_label, "CR%", "Time [s]", "Viol.", "Median [s]", "n",
               "Success (95% CI)", "CR 95% CI"]
     if "planner" in columns:
-        header += ["No feasible", "Backup prev.", "Backup hold", "Unverified", "Non-finite", "Held back"]
+        header += ["No feasible", "Backup prev.", "Backup hold", "Backup escape", "Unverified", "Non-finite",
+                   "Held back"]
     body = []
     for _, r in frame.iterrows():
         score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")
