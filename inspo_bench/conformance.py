@@ -76,18 +76,12 @@ def check_task(suite: SuiteSpec, scene: Scene, steps: int | None = None, seed: i
 
 
 def _check_optional_parts(task: Any, steps: int, predicted: torch.Size) -> None:
-    """Holding and escape chunks inside the action bounds; waypoint features like the rollout's (any S per step)."""
-    def valid(chunks: np.ndarray) -> bool:
-        return chunks.shape[-2:] == (steps, task.action_dim) and bool(np.isfinite(chunks).all()) \
-            and chunks.min() >= task.action_low and chunks.max() <= task.action_high
-
+    """A holding chunk inside the action bounds; waypoint features like the rollout's (any S per step)."""
     if hasattr(task, "holding_chunk"):
         hold = np.asarray(task.holding_chunk(steps))
-        _require(hold.ndim == 2 and valid(hold), f"holding_chunk gave {hold.shape} or values outside the action bounds")
-    if hasattr(task, "escape_chunks"):
-        escapes = np.asarray(task.escape_chunks(steps))
-        _require(escapes.ndim == 3 and valid(escapes),
-                 f"escape_chunks gave {escapes.shape} or values outside the action bounds")
+        _require(hold.shape == (steps, task.action_dim) and bool(np.isfinite(hold).all())
+                 and hold.min() >= task.action_low and hold.max() <= task.action_high,
+                 f"holding_chunk gave {hold.shape} or values outside the action bounds")
     if hasattr(task, "waypoints"):
         probe = torch.zeros((1, steps, task.action_dim)) + (task.action_low + task.action_high) / 2
         shape = tuple(task.waypoints()(probe).shape)

@@ -88,7 +88,7 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
                           execute=hz.execute, generator=generator,
                           bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit,
                           hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"),
-                          escapes=_optional(task, "escape_chunks", chunk_length), device=device)
+                          device=device)
         tic = time.perf_counter()
         plan = steerer.plan(ctx)
         result.plan_s.append(time.perf_counter() - tic)
@@ -121,7 +121,7 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
 
 
 def _optional(task: Task, method: str, *args: Any) -> Any:
-    """An optional part of the Task protocol (holding chunk, escapes, waypoint model): None for a task without it."""
+    """An optional part of the Task protocol (holding chunk, waypoint model): None for a task without it."""
     found = getattr(task, method, None)
     return None if found is None else found(*args)
 

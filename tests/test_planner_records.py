@@ -13,12 +13,11 @@ def test_show_counts_fallbacks_and_explains_violations(cli) -> None:
     code, out, err = cli("show", "1")
     assert code == 0, err
     counts = re.search(r"control steps (\d+): no feasible particle (\d+), ran the previous plan (\d+), "
-                       r"the holding chunk (\d+), an escape move (\d+), an unverified fallback (\d+); "
-                       r"some particle non-finite (\d+), "
+                       r"the holding chunk (\d+), an unverified fallback (\d+); some particle non-finite (\d+), "
                        r"held back (\d+)", out)
     assert counts is not None, out
-    total, no_feasible, previous, hold, escape, unverified, nonfinite, held = map(int, counts.groups())
-    assert total > 0 and no_feasible > 0 and previous + hold + unverified == no_feasible and escape == 0
+    total, no_feasible, previous, hold, unverified, nonfinite, held = map(int, counts.groups())
+    assert total > 0 and no_feasible > 0 and previous + hold + unverified == no_feasible
     assert nonfinite == held == 0
     if "violating episodes" in out:
         assert "first violating plan" in out and "feasible particles after" in out
@@ -28,6 +27,6 @@ def test_table_planner_columns(cli) -> None:
     assert cli("run", "--suite", "smoke", "--steerer", "inspo", "--np", "4", "--kmax", "3")[0] == 0
     code, out, err = cli("table", "--suite", "smoke", "--columns", "planner", "--format", "markdown")
     assert code == 0, err
-    assert all(column in out for column in ("No feasible", "Backup hold", "Backup escape", "Non-finite", "Held back"))
+    assert "No feasible" in out and "Backup hold" in out and "Non-finite" in out and "Held back" in out
     code, _, err = cli("table", "--columns", "colour")
     assert code == 2 and "--columns must be among planner" in err

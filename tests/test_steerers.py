@@ -153,20 +153,6 @@ def test_verified_backup_prefers_the_previous_plans_remainder_and_checks_it() ->
     assert steerer.plan(ctx).info["backup"] == 2
 
 
-def test_escape_fallback_runs_the_clearest_feasible_move_once_both_backups_fail() -> None:
-    """Holding inside the region is refused; of the task's moves away, the one predicted inside is refused
-    too and the one with the widest clearance runs. `verified` never tries them."""
-    ctx, _ = _context()
-    ctx.hold = np.full((16, 2), 250.0)
-    ctx.escapes = np.stack([np.full((16, 2), 250.0), np.tile([100.0, 256.0], (16, 1)), np.tile([60.0, 256.0], (16, 1))])
-    plan = InspoSteerer(np=4, kmin=2, kmax=3, eta=1e-6, fallback="escape").plan(ctx)
-    assert plan.info["backup"] == 4 and plan.info["feasible"] and plan.info["n_feasible"] == 0
-    np.testing.assert_allclose(plan.actions, ctx.escapes[2], atol=1e-4)
-    assert InspoSteerer(np=4, kmin=2, kmax=3, eta=1e-6, fallback="verified").plan(ctx).info["backup"] == 3
-    ctx.escapes = ctx.escapes[:1]  # the only move ends inside: nothing verified
-    assert InspoSteerer(np=4, kmin=2, kmax=3, eta=1e-6, fallback="escape").plan(ctx).info["backup"] == 3
-
-
 def test_nothing_verified_runs_the_least_violating_particle_and_says_so() -> None:
     ctx, _ = _context()
     ctx.hold = np.full((16, 2), 250.0)  # a "holding chunk" inside the region

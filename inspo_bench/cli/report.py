@@ -194,7 +194,6 @@ def _planner_records(episodes: list) -> None:
     totals = plan_summary(e.extra for e in done)
     out.print(f"control steps {totals['control_steps']}: no feasible particle {totals['no_feasible']}, "
               f"ran the previous plan {totals['backup_previous']}, the holding chunk {totals['backup_hold']}, "
-              f"an escape move {totals['backup_escape']}, "
               f"an unverified fallback {totals['unverified']}; some particle non-finite {totals['nonfinite_steps']}, "
               f"held back {totals['held_steps']}",
               highlight=False)

@@ -10,14 +10,13 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from inspo_bench.steer.inspo import ESCAPE, HOLD, PARTICLE, PREVIOUS, UNVERIFIED
+from inspo_bench.steer.inspo import HOLD, PARTICLE, PREVIOUS, UNVERIFIED
 
 BACKUP_KINDS = {PARTICLE: "feasible particle", PREVIOUS: "previous plan (verified)",
-                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)",
-                ESCAPE: "escape move (verified)"}
+                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)"}
 
-PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "backup_escape", "unverified",
-                "nonfinite_steps", "held_steps")  # what `plan_summary` counts, in the table's column order
+PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps",
+                "held_steps")  # what `plan_summary` counts, in the table's column order
 
 
 def _column(extra: dict[str, Any] | None, key: str) -> list[Any]:
@@ -34,7 +33,6 @@ def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
         backups = _column(extra, "backup")
         totals["backup_previous"] += backups.count(PREVIOUS)
         totals["backup_hold"] += backups.count(HOLD)
-        totals["backup_escape"] += backups.count(ESCAPE)
         totals["unverified"] += backups.count(UNVERIFIED)
         totals["nonfinite_steps"] += sum(bool(n) for n in _column(extra, "nonfinite"))
         totals["held_steps"] += sum(bool(n) for n in _column(extra, "held_back"))

@@ -30,7 +30,6 @@ class PlanContext:
     bounds: tuple[float, float] = (-np.inf, np.inf)  # box limits of every action coordinate
     violation_unit: float = 1.0  # the suite's unit of violation (cost weights are per unit)
     hold: np.ndarray | None = None  # the task's holding chunk (T_a, A) from this state: brake and stay
-    escapes: np.ndarray | None = None  # the task's moves away from here (K, T_a, A), for INSPO's `escape` fallback
     waypoints: Callable[[torch.Tensor], torch.Tensor] | None = None  # chunks -> features if commands were exact
     device: torch.device = CPU_DEVICE  # where the policy computes (device.py)
 

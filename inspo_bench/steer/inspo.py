@@ -18,14 +18,11 @@ When no particle is feasible after K_max iterations, `fallback` decides:
   the unexecuted remainder of the previous plan (padded by holding its last action), then the task's
   holding chunk (`PlanContext.hold`: brake and stay); the first feasible one runs, else the
   least-violating particle;
-- `escape`: as `verified`, and when neither backup is feasible, the task's moves away
-  (`PlanContext.escapes`, e.g. the arm up or sideways), checked the same way: the feasible one with the
-  widest predicted clearance runs, else the least-violating particle;
 - `least-violating`: the particle whose execution chunk violates least (ties: lowest J);
 - `lowest-cost`: the particle with the lowest J;
 - `closest`: the particle closest to its reference noise, as if all were feasible.
 Each plan's info says which ran (`backup`: 0 a feasible particle, 1 the previous plan, 2 the holding
-chunk, 3 the fallback particle with nothing feasible, 4 an escape move), how many particles went non-finite and how many
+chunk, 3 the fallback particle with nothing feasible), how many particles went non-finite and how many
 particle steps `max_radius` held back.
 """
 
@@ -43,8 +40,8 @@ from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import choice, non_negative, positive_int
 
-FALLBACKS = ("verified", "escape", "least-violating", "lowest-cost", "closest")
-PARTICLE, PREVIOUS, HOLD, UNVERIFIED, ESCAPE = 0, 1, 2, 3, 4  # what a plan executes (info["backup"])
+FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
+PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
 FEASIBLE_ON = ("execute", "chunk")
 positive = partial(non_negative, strictly=True)
 
@@ -152,14 +149,13 @@ class InspoSteerer(ConfiguredSteerer):
             chunk = actions[chosen].detach()
             if not bool(feasible.any()):
                 chunk, info["backup"] = self._backup(ctx, chunk)
-                info["feasible"] = info["backup"] != UNVERIFIED
+                info["feasible"] = info["backup"] in (PREVIOUS, HOLD)
             self.previous = chunk
             return Plan(chunk.cpu().numpy(), info)
 
     def _backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
-        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); with `escape`,
-        then the clearest feasible escape move; else `fallback`."""
-        if self.config.fallback not in ("verified", "escape"):
+        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else `fallback`."""
+        if self.config.fallback != "verified":
             return fallback, UNVERIFIED
         candidates: list[tuple[torch.Tensor, int]] = []
         if self.previous is not None:
@@ -168,19 +164,12 @@ class InspoSteerer(ConfiguredSteerer):
         if ctx.hold is not None:
             hold = torch.as_tensor(ctx.hold, dtype=fallback.dtype, device=fallback.device)
             candidates.append((_fit(hold, len(fallback)), HOLD))
-        if self.config.fallback == "escape" and ctx.escapes is not None:
-            moves = torch.as_tensor(ctx.escapes, dtype=fallback.dtype, device=fallback.device)
-            candidates += [(_fit(move, len(fallback)), ESCAPE) for move in moves]
-        if not candidates:
-            return fallback, UNVERIFIED
-        violation = self._violation(chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]),
-                                               self.config.lambda_c)).tolist()
-        for (chunk, kind), v in zip(candidates, violation, strict=True):
-            if kind != ESCAPE and v <= 0:
-                return chunk, kind
-        escapes = [(v, i) for i, ((_, kind), v) in enumerate(zip(candidates, violation, strict=True))
-                   if kind == ESCAPE and v <= 0]
-        return (candidates[min(escapes)[1]][0], ESCAPE) if escapes else (fallback, UNVERIFIED)
+        if candidates:
+            cost = chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]), self.config.lambda_c)
+            for (chunk, kind), ok in zip(candidates, (self._violation(cost) <= 0).tolist(), strict=True):
+                if ok:
+                    return chunk, kind
+        return fallback, UNVERIFIED
 
     def _violation(self, cost: ChunkCost) -> torch.Tensor:
         return cost.exec_violation if self.config.feasible_on == "execute" else cost.chunk_violation

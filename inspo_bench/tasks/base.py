@@ -62,8 +62,6 @@ class Task(Protocol):
     #     task's own observation() renders it (image datasets, see frames.py);
     # holding_chunk(steps) -> (steps, action_dim): actions that brake and stay where the robot is, INSPO's
     #     last verified backup;
-    # escape_chunks(steps) -> (K, steps, action_dim): moves away from where the robot is, one per direction,
-    #     tried after the holding chunk by INSPO's `escape` fallback;
     # waypoints() -> f(chunks (B, T, A)) -> features (B, T, S, F) as `predictor()` returns them, but as if
     #     every command were reached exactly (the paper's action projection constrains these);
     # debug_frame(size, planned (T, S, F) | None, executed (M, S, F)) -> (size, size, 3) uint8: the state as

@@ -1,6 +1,6 @@
 """What a robosuite task's runner side shares: the rollout models of the end effector, the motion memory
 they start from, the obstacle moved along its path before each step, and the optional task methods
-(holding chunk, escapes, waypoints, probe actions, debug frame, restore). A task adds its observation, its
+(holding chunk, waypoints, probe actions, debug frame, restore). A task adds its observation, its
 constraints and `_features`, the constrained features of a chunk given the predicted eef path."""
 
 from __future__ import annotations
@@ -16,8 +16,6 @@ from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE, ArmSim
 from inspo_bench.tasks.arm.view import ArmView
 
 Features = Callable[[torch.Tensor], torch.Tensor]
-ESCAPE_SPEED = 0.5  # action units (2.5 cm commanded a step): half the controller's range
-ESCAPE_DIRECTIONS = ((0, 0, 1), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))  # never down, into the table
 
 
 class ArmTask:
@@ -107,14 +105,6 @@ class ArmTask:
         chunk = np.zeros((steps, self.action_dim))
         chunk[:, 6] = self.gripper
         return chunk
-
-    def escape_chunks(self, steps: int) -> np.ndarray:
-        """Up, then along +-x and +-y, at ESCAPE_SPEED without rotating, the gripper as last commanded (an
-        object held stays held): where a sweeping obstacle closes in on an arm that holding cannot save."""
-        chunks = np.zeros((len(ESCAPE_DIRECTIONS), steps, self.action_dim))
-        chunks[:, :, :3] = ESCAPE_SPEED * np.asarray(ESCAPE_DIRECTIONS, dtype=float)[:, None]
-        chunks[:, :, 6] = self.gripper
-        return chunks
 
     def _paths(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout
                ) -> Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]:
