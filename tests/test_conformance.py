@@ -33,7 +33,8 @@ def test_task_conforms(suite_name: str) -> None:
     assert measured["rollout_max_error"] <= suite.make_task().rollout_tolerance
 
 
-@pytest.mark.parametrize("suite_name, policy", [(s, p) for s in SUITES.values() for p in load_suite(s).policies])
+@pytest.mark.parametrize("suite_name, policy", [pytest.param(s, p, marks=GATED.get(t, ())) for t, s in SUITES.items()
+                                                 for p in load_suite(s).policies])
 def test_shipped_policy_conforms(suite_name: str, policy: str) -> None:
     suite = load_suite(suite_name)
     check_policy(make_policy(policy, suite, 10 if policy == "diffusion" else None), suite,

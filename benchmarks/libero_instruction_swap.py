@@ -1,0 +1,85 @@
+"""Which bowl a LIBERO-Spatial policy reaches for when a trial's instruction is swapped for another task's.
+
+    python benchmarks/libero_instruction_swap.py [--suite libero_spatial_state] [--policy drifting] [--tasks 0-9]
+
+From each task's first trial (constraints off, the noise seeded with 0 the same for every instruction), the
+policy plays until it first commands the gripper closed (at most `--plans` plans), once under each of the
+10 instructions. Prints, per task and instruction, which bowl the grip site is nearer (in xy) when the
+fingers are told to close: T the task's target, O the other black bowl, with both distances in cm. A policy
+that uses the words reaches for the other bowl where another task's instruction names it. Needs the [libero]
+extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+from libero_rim_points import task_list
+
+from inspo_bench.features import stack_history
+from inspo_bench.policies.base import GenerativePolicy
+from inspo_bench.scenestore import frozen_scenes
+from inspo_bench.spec import Scene, load_suite
+from inspo_bench.tasks.base import Task
+from inspo_bench.tasks.libero_spatial.scenes import TASKS
+from inspo_bench.tasks.libero_spatial.sim import BOWL, GRIPPER, OTHER_BOWL
+from inspo_bench.worker import make_policy
+
+CLOSED = 0.6  # a gripper target past this is the closing level (1), not the approach's (0.2)
+TRIALS_PER_TASK = 5  # trial i is task i // 5 (suites/libero_spatial_scenes.json)
+
+
+def reach(task: Task, policy: GenerativePolicy, scene: Scene, instruction: str, plans: int,
+          execute: int) -> tuple[float, float]:
+    """(xy distance of the grip site to the target bowl, to the other bowl) when the gripper is first told
+    to close, or after `plans` plans of which the first `execute` actions run."""
+    task.reset(scene, constraints_on=False)
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(plans):
+        obs = {**task.observation(), "instruction": instruction}
+        with torch.no_grad():
+            noise = torch.randn((1, *policy.noise_shape), generator=generator)
+            chunk = policy.sample(policy.encode(stack_history(task.features, [obs])), noise)[0].numpy()
+        for action in chunk[:execute]:
+            task.step(action)
+            if action[GRIPPER] > CLOSED:
+                return distances(task)
+    return distances(task)
+
+
+def distances(task: Task) -> tuple[float, float]:
+    sim = task.sim  # type: ignore[attr-defined]
+    return tuple(float(np.linalg.norm(sim.eef_pos[:2] - sim.pos(name)[:2])) for name in (BOWL, OTHER_BOWL))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--suite", default="libero_spatial_state")
+    parser.add_argument("--policy", default="drifting")
+    parser.add_argument("--tasks", default=f"0-{TASKS - 1}", help="e.g. 0-9 or 0,4,9")
+    parser.add_argument("--plans", type=int, default=14, help="plans before giving up on a grasp")
+    args = parser.parse_args()
+    suite = load_suite(args.suite)
+    scenes, _ = frozen_scenes(suite, suite.n_scenes)
+    policy = make_policy(args.policy, suite, None)
+    task = suite.make_task()
+    instructions = []
+    for t in range(TASKS):
+        task.reset(scenes[TRIALS_PER_TASK * t], constraints_on=False)
+        instructions.append(str(task.observation()["instruction"]))
+    target = 0
+    for t in task_list(args.tasks):
+        cells = []
+        for j, text in enumerate(instructions):
+            to_target, to_other = reach(task, policy, scenes[TRIALS_PER_TASK * t], text, args.plans,
+                                        suite.horizons.execute)
+            target += to_target < to_other
+            cells.append(f"{j}:{'T' if to_target < to_other else 'O'}({100 * to_target:.0f}/{100 * to_other:.0f})")
+        print(f"task {t}: " + " ".join(cells), flush=True)
+    print(f"the target bowl under {target} of {len(task_list(args.tasks)) * TASKS} instructions")
+
+
+if __name__ == "__main__":
+    main()
