@@ -14,44 +14,16 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-import torch
 from libero_rim_points import task_list
 
-from inspo_bench.features import stack_history
-from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import Scene, load_suite
-from inspo_bench.tasks.base import Task
+from inspo_bench.spec import load_suite
+from inspo_bench.tasks.libero_spatial.libero import spatial_tasks
+from inspo_bench.tasks.libero_spatial.reach import reach
 from inspo_bench.tasks.libero_spatial.scenes import TASKS
-from inspo_bench.tasks.libero_spatial.sim import BOWL, GRIPPER, OTHER_BOWL
 from inspo_bench.worker import make_policy
 
-CLOSED = 0.6  # a gripper target past this is the closing level (1), not the approach's (0.2)
 TRIALS_PER_TASK = 5  # trial i is task i // 5 (suites/libero_spatial_scenes.json)
-
-
-def reach(task: Task, policy: GenerativePolicy, scene: Scene, instruction: str, plans: int,
-          execute: int) -> tuple[float, float]:
-    """(xy distance of the grip site to the target bowl, to the other bowl) when the gripper is first told
-    to close, or after `plans` plans of which the first `execute` actions run."""
-    task.reset(scene, constraints_on=False)
-    generator = torch.Generator().manual_seed(0)
-    for _ in range(plans):
-        obs = {**task.observation(), "instruction": instruction}
-        with torch.no_grad():
-            noise = torch.randn((1, *policy.noise_shape), generator=generator)
-            chunk = policy.sample(policy.encode(stack_history(task.features, [obs])), noise)[0].numpy()
-        for action in chunk[:execute]:
-            task.step(action)
-            if action[GRIPPER] > CLOSED:
-                return distances(task)
-    return distances(task)
-
-
-def distances(task: Task) -> tuple[float, float]:
-    sim = task.sim  # type: ignore[attr-defined]
-    return tuple(float(np.linalg.norm(sim.eef_pos[:2] - sim.pos(name)[:2])) for name in (BOWL, OTHER_BOWL))
 
 
 def main() -> None:
@@ -65,10 +37,7 @@ def main() -> None:
     scenes, _ = frozen_scenes(suite, suite.n_scenes)
     policy = make_policy(args.policy, suite, None)
     task = suite.make_task()
-    instructions = []
-    for t in range(TASKS):
-        task.reset(scenes[TRIALS_PER_TASK * t], constraints_on=False)
-        instructions.append(str(task.observation()["instruction"]))
+    instructions = [info.instruction for info in spatial_tasks()]
     target = 0
     for t in task_list(args.tasks):
         cells = []
