@@ -20,10 +20,8 @@ from inspo_bench.scenestore import frozen_scenes
 from inspo_bench.spec import load_suite
 from inspo_bench.tasks.libero_spatial.libero import spatial_tasks
 from inspo_bench.tasks.libero_spatial.reach import reach
-from inspo_bench.tasks.libero_spatial.scenes import TASKS
+from inspo_bench.tasks.libero_spatial.scenes import SEEDS_PER_TASK, TASKS
 from inspo_bench.worker import make_policy
-
-TRIALS_PER_TASK = 5  # trial i is task i // 5 (suites/libero_spatial_scenes.json)
 
 
 def main() -> None:
@@ -42,7 +40,7 @@ def main() -> None:
     for t in task_list(args.tasks):
         cells = []
         for j, text in enumerate(instructions):
-            to_target, to_other = reach(task, policy, scenes[TRIALS_PER_TASK * t], text, args.plans,
+            to_target, to_other = reach(task, policy, scenes[SEEDS_PER_TASK * t], text, args.plans,
                                         suite.horizons.execute)
             target += to_target < to_other
             cells.append(f"{j}:{'T' if to_target < to_other else 'O'}({100 * to_target:.0f}/{100 * to_other:.0f})")

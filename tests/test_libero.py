@@ -280,10 +280,11 @@ def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
     from inspo_bench.scenestore import frozen_scenes
     from inspo_bench.spec import load_suite
     from inspo_bench.tasks.libero_spatial.reach import reach
+    from inspo_bench.tasks.libero_spatial.scenes import SEEDS_PER_TASK
     from inspo_bench.worker import make_policy
 
     suite = load_suite("libero_spatial")
-    scene = frozen_scenes(suite, 26)[0][25]
+    scene = frozen_scenes(suite)[0][5 * SEEDS_PER_TASK]  # task 5's first trial
     task, policy = suite.make_task(), make_policy("drifting", suite, None)
     words = [info.instruction for info in libero_env.spatial_tasks()]
     to_target, to_other = reach(task, policy, scene, words[5])

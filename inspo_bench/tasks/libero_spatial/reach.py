@@ -9,10 +9,10 @@ import torch
 from inspo_bench.features import stack_history
 from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene
-from inspo_bench.tasks.libero_spatial.sim import BOWL, GRIPPER, OTHER_BOWL
+from inspo_bench.tasks.libero_spatial.sim import BOWL, CLOSE, GRIPPER, NARROW, OTHER_BOWL
 from inspo_bench.tasks.libero_spatial.task import LiberoSpatialTask
 
-CLOSED = 0.6  # a gripper target past this is the closing level (1), not the approach's (0.2)
+CLOSED = (NARROW + CLOSE) / 2  # a gripper target past this snaps to the closing level (sim.gripper_command)
 
 
 def reach(task: LiberoSpatialTask, policy: GenerativePolicy, scene: Scene, instruction: str, plans: int = 14,
