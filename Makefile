@@ -125,8 +125,8 @@ paper-libero-state: install-libero
 	$(BENCH) table --suite libero_spatial_state
 
 # Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,549 frames,
-# 1.8 GB), the Drifting policy end to end in three legs (140 minutes here), then its flow-matching twin on
-# the Drifting policy's image encoders, frozen (their features computed once).
+# 1.8 GB), the Drifting policy end to end in three legs (140 minutes here) and a fourth on its encoders, frozen
+# (their features computed once; 20 minutes), then its flow-matching twin on the same frozen encoders.
 LIBERO_TRAIN := --task libero_spatial --obs image --dataset $(LIBERO_DEMOS) --frame-every 4
 policies-libero: install-libero
 	$(BENCH) render-demos --suite libero_spatial --dataset $(LIBERO_DEMOS) --frame-every 4 --workers 2
@@ -135,9 +135,11 @@ policies-libero: install-libero
 	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 60 --eval-every 0 --final-episodes 0 \
 	  --init results/ckpt/image_25.pt --out results/ckpt/image_85.pt >> results/logs/train_libero_drifting.log 2>&1
 	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 55 --lr 1.5e-4 --eval-every 0 --final-episodes 0 \
-	  --init results/ckpt/image_85.pt --out inspo_bench/checkpoints/libero_spatial_drifting.pt \
-	  >> results/logs/train_libero_drifting.log 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 20 --eval-every 0 --final-episodes 5 \
+	  --init results/ckpt/image_85.pt --out results/ckpt/image_140.pt >> results/logs/train_libero_drifting.log 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 20 --lr 1e-4 --eval-every 0 --final-episodes 0 \
+	  --init results/ckpt/image_140.pt --init-encoders results/ckpt/image_140.pt --freeze-encoders \
+	  --out inspo_bench/checkpoints/libero_spatial_drifting.pt >> results/logs/train_libero_drifting.log 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 30 --eval-every 0 --final-episodes 0 \
 	  --init-encoders inspo_bench/checkpoints/libero_spatial_drifting.pt --freeze-encoders \
 	  > results/logs/train_libero_flow.log 2>&1
 

@@ -274,9 +274,9 @@ def test_the_expert_pinches_first_the_rim_point_of_its_tasks_order(tasks) -> Non
 
 
 def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
-    """Task 5's first trial under its own instruction and under task 2's, which in this layout names the other
-    black bowl: the shipped image policy closes its fingers by the bowl the words name, not the task's
-    (benchmarks/libero_instruction_swap.py prints all 100 pairs)."""
+    """Task 5's first trial under its own instruction and under task 6's ("next to the cookie box"), which in
+    this layout names the other black bowl: the shipped image policy closes its fingers by the bowl the words
+    name, not the task's (benchmarks/libero_instruction_swap.py prints all 100 pairs)."""
     from inspo_bench.scenestore import frozen_scenes
     from inspo_bench.spec import load_suite
     from inspo_bench.tasks.libero_spatial.reach import reach
@@ -289,5 +289,5 @@ def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
     words = [info.instruction for info in libero_env.spatial_tasks()]
     to_target, to_other = reach(task, policy, scene, words[5])
     assert to_target < 0.06 < 0.15 < to_other
-    to_target, to_other = reach(task, policy, scene, words[2])
+    to_target, to_other = reach(task, policy, scene, words[6])
     assert to_other < 0.06 < 0.15 < to_target
