@@ -140,7 +140,7 @@ policies-libero: install-libero
 	  --init results/ckpt/image_140.pt --init-encoders results/ckpt/image_140.pt --freeze-encoders \
 	  --out inspo_bench/checkpoints/libero_spatial_drifting.pt >> results/logs/train_libero_drifting.log 2>&1
 	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 30 --eval-every 0 --final-episodes 0 \
-	  --init-encoders inspo_bench/checkpoints/libero_spatial_drifting.pt --freeze-encoders \
+	  --init-encoders results/ckpt/image_140.pt --freeze-encoders \
 	  > results/logs/train_libero_flow.log 2>&1
 
 # Table IV: every method on the 50 LIBERO-Spatial trials, the sphere not drawn and drawn into the images;
