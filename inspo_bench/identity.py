@@ -7,15 +7,18 @@ before the parameter existed), so `upgrade` rewrites its stored config in today'
 database adopts the run when the rewritten config hashes to the run being asked for.
 
 A task's `task_version` counts changes to how the same actions play out (controller, gripper, success test):
-a run of an older version is another run, never resumed, and tables leave it out.
+a run of an older version is another run, never resumed, and tables leave it out. Likewise a run of a
+shipped suite whose file has changed since (another obstacle, horizon or step limit) is another run, and
+tables leave it out: they show the suite as its file reads today.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from typing import Any
 
-from inspo_bench import registry
+from inspo_bench import registry, spec
 from inspo_bench.errors import UserError
 
 Upgrade = Callable[[dict[str, Any]], dict[str, Any] | None]
@@ -53,3 +56,21 @@ def on_current_task(config: dict[str, Any]) -> bool:
         return config.get("task_version", 1) == registry.task_package(config["suite"]["task"]).task_version
     except (UserError, KeyError, TypeError):
         return True
+
+
+def on_current_suite(config: dict[str, Any]) -> bool:
+    """Whether a stored run played its suite as the suite file of that name here reads today (a suite not
+    here, or a config without one: kept)."""
+    stored = config.get("suite")
+    if not isinstance(stored, dict) or not isinstance(stored.get("name"), str):
+        return True
+    try:
+        today = spec.load_suite(stored["name"]).semantic()
+    except UserError:
+        return True
+    return json.loads(json.dumps(today, default=str)) == stored
+
+
+def plays_as_today(config: dict[str, Any]) -> bool:
+    """Whether a stored run's episodes are today's: its task's version and its suite's file unchanged."""
+    return on_current_task(config) and on_current_suite(config)

@@ -93,6 +93,22 @@ def test_a_task_whose_dynamics_changed_starts_new_runs_and_tables_only_those(cli
     assert len(table) == 1
 
 
+def test_runs_of_a_suite_whose_file_has_changed_since_are_left_out_of_its_table(cli, isolated) -> None:
+    """A suite file edited since a run (another obstacle or step limit, say) makes that run another suite's:
+    the table shows the runs of the file as it reads today."""
+    import sqlite3
+
+    run = ("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1")
+    assert cli(*run)[0] == 0
+    with sqlite3.connect(isolated / "test.db") as db:  # as if pusht.toml had said max_steps = 1 then
+        db.execute("update runs set config_hash = 'older', config = json_set(config, '$.suite.max_steps', 1)")
+    code, _, error = cli("table", "--suite", "pusht")
+    assert code == 2 and "no finished episodes" in error
+    code, out, _ = cli(*run)
+    assert code == 0 and "1 episodes played, 0 already done" in out
+    assert len(pd.read_csv(io.StringIO(cli("table", "--format", "csv")[1]))) == 1
+
+
 def test_a_database_with_only_nominal_runs_is_a_one_line_error(cli) -> None:
     assert cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1", "--nominal")[0] == 0
     code, _, error = cli("table", "--suite", "pusht")

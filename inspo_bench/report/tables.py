@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session
 from inspo_bench import registry
 from inspo_bench.db import Episode, Run
 from inspo_bench.errors import UserError
-from inspo_bench.identity import on_current_task
+from inspo_bench.identity import plays_as_today
 from inspo_bench.report.planning import PLANNER_KEYS, plan_summary
 from inspo_bench.steer.config import declared
 from inspo_bench.worker import variant_label
@@ -152,13 +152,14 @@ def column_groups(table: str, suites: set[str]) -> list[tuple[str, str]]:
 
 
 def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The runs of `suite` (all: None) and their episodes; a run of an older task version is left out."""
+    """The runs of `suite` (all: None) and their episodes; a run of an older task version, or of a suite file
+    that has changed since, is left out."""
     with Session(engine) as session:
         query = select(Run)
         if suite:
             query = query.where(Run.suite.in_(table_suites(suite)))
         runs = pd.DataFrame([{c.name: getattr(r, c.name) for c in Run.__table__.columns}
-                             for r in session.scalars(query) if on_current_task(r.config)])
+                             for r in session.scalars(query) if plays_as_today(r.config)])
         if runs.empty:
             return runs, pd.DataFrame()
         eps = pd.DataFrame([{**{c.name: getattr(e, c.name) for c in Episode.__table__.columns if c.name != "extra"},
