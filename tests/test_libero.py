@@ -109,7 +109,9 @@ def test_a_trial_is_a_task_and_a_seed_and_its_sphere_sweeps_across_the_nominal_c
     task = suite.make_task()
     task.reset(scenes[7])
     step = scenes[7].init_state[8]
-    assert np.allclose(task.path.at(step), centre) and np.linalg.norm(task.path.at(step + 10) - centre) > 0.09
+    quarter = int(task.period) // 4  # a quarter sweep later the sphere is a whole amplitude away
+    assert np.allclose(task.path.at(step), centre)
+    assert np.linalg.norm(task.path.at(step + quarter) - centre) == pytest.approx(task.amplitude, abs=1e-3)
     assert task.sim.task.index == 1 and task.observation()["instruction"] == task.info.instruction
 
 
