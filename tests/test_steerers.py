@@ -56,6 +56,18 @@ def test_inspo_finds_a_feasible_chunk_and_warm_starts_half() -> None:
     assert steerer.warm is None
 
 
+def test_inspo_without_warm_start_plans_every_step_from_fresh_noise() -> None:
+    """warm_start = none: no pairs are carried, so a plan's particles are N_p draws from the step's generator
+    and the same step plans the same whatever came before it."""
+    steerer = InspoSteerer(np=8, kmin=1, kmax=60, eta=2.0, lambda_c=0.05, warm_start="none")
+    first = steerer.plan(_context()[0])
+    assert first.info["feasible"] and steerer.warm is None
+    again = steerer.plan(_context()[0])  # after a plan, the same context: the same particles, the same plan
+    np.testing.assert_array_equal(first.actions, again.actions)
+    with pytest.raises(UserError):
+        InspoSteerer(warm_start="all")
+
+
 def test_inspo_respects_kmin_and_fallback_when_infeasible() -> None:
     ctx, _ = _context()
     plan = InspoSteerer(np=4, kmin=5, kmax=5, eta=1e-6).plan(ctx)

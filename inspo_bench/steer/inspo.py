@@ -9,6 +9,10 @@ One deliberate precision over the pseudo-code: feasibility is checked on the chu
 iterate *before* its gradient step, and the loop stops there, so the chunk that is executed is exactly
 the chunk that was checked (Algorithm 1 checks the pre-update chunk but executes the post-update one).
 
+`warm_start = "none"` carries no pairs, so every plan starts from N_p fresh draws (an ablation: where
+every particle is feasible, the half carried over keeps one noise running for many control steps, the
+unsteered policy a fresh draw at each).
+
 `feasible_on` says which part of the chunk must be feasible: `execute` (Algorithm 1: the T_e executed
 actions) or `chunk` (every predicted step), for tasks where a constraint is lost before it shows in the
 execution chunk (a moving obstacle closing in, a wrist tilt the policy has already committed to).
@@ -43,6 +47,7 @@ from inspo_bench.steer.params import choice, non_negative, positive_int
 FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
 PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
 FEASIBLE_ON = ("execute", "chunk")
+WARM_STARTS = ("half", "none")
 positive = partial(non_negative, strictly=True)
 
 
@@ -58,6 +63,9 @@ class InspoConfig(SteererConfig):
                           partial(choice, options=FALLBACKS))
     feasible_on: str = param("execute", "INSPO feasibility on the executed actions or the whole chunk.",
                              partial(choice, options=FEASIBLE_ON))
+    warm_start: str = param("half", "INSPO warm start: half (the N_p/2 lowest-cost particle-reference pairs "
+                                    "carried to the next plan) or none (every particle fresh).",
+                            partial(choice, options=WARM_STARTS))
     max_step: float = param(0.0, "INSPO step cap, in units of the noise radius (0: none).", non_negative)
     max_norm: float = param(0.0, "INSPO keeps every particle within this many noise radii (0: no bound).",
                             non_negative)
@@ -76,7 +84,7 @@ class InspoSteerer(ConfiguredSteerer):
     order = 4
     Config = InspoConfig
     introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0, "max_norm": 0.0,
-                                            "max_radius": 0.0}
+                                            "max_radius": 0.0, "warm_start": "half"}
 
     def reset(self) -> None:
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
@@ -142,8 +150,9 @@ class InspoSteerer(ConfiguredSteerer):
             held_back += held
         with torch.no_grad():
             chosen = self._select(x, ref, cost, total)
-            keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: c.np // 2]
-            self.warm = (x[keep].detach().clone(), ref[keep].clone())
+            if c.warm_start == "half":
+                keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: c.np // 2]
+                self.warm = (x[keep].detach().clone(), ref[keep].clone())
             info = {"iterations": iteration, "feasible": bool(feasible[chosen]), "n_feasible": int(feasible.sum()),
                     "cost": float(total[chosen]), "nonfinite": nonfinite, "held_back": held_back, "backup": PARTICLE}
             chunk = actions[chosen].detach()
