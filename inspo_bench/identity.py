@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from functools import cache
 from typing import Any
 
 from inspo_bench import registry, spec
@@ -64,11 +65,18 @@ def on_current_suite(config: dict[str, Any]) -> bool:
     stored = config.get("suite")
     if not isinstance(stored, dict) or not isinstance(stored.get("name"), str):
         return True
+    today = _semantic_today(stored["name"])
+    return today is None or today == stored
+
+
+@cache
+def _semantic_today(name: str) -> dict[str, Any] | None:
+    """The suite file's semantic as a stored config holds it (JSON types), read once per process; None when
+    there is no such suite here."""
     try:
-        today = spec.load_suite(stored["name"]).semantic()
+        return json.loads(json.dumps(spec.load_suite(name).semantic(), default=str))
     except UserError:
-        return True
-    return json.loads(json.dumps(today, default=str)) == stored
+        return None
 
 
 def plays_as_today(config: dict[str, Any]) -> bool:
