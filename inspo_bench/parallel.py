@@ -13,7 +13,7 @@ from inspo_bench.errors import UserError
 
 def imap_unordered(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,
                    initializer: Callable[..., None] | None = None, initargs: tuple[Any, ...] = ()) -> Iterator[Any]:
-    """Yield fn(item) as each finishes; serial (in-process) when workers == 1. Ctrl-C cancels the rest."""
+    """Yield fn(item) as each finishes; serial (in-process) when workers == 1. Ctrl-C or SIGTERM stops the rest."""
     items = list(items)
     if workers <= 1:
         if initializer is not None:
@@ -31,7 +31,16 @@ def imap_unordered(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,
     except BrokenProcessPool:
         raise UserError(f"a worker process died (killed, most often for memory: {workers} workers may need more "
                         f"than this machine has; try fewer)") from None
+    except BaseException:  # interrupted, or the consumer stopped: the episodes in flight are never written
+        _terminate_workers(pool)
+        raise
     finally:
         for future in futures:
             future.cancel()
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    """Stop the workers now rather than wait minutes for episodes whose rows would be thrown away."""
+    for process in list((pool._processes or {}).values()):  # no public API before Python 3.14
+        process.terminate()

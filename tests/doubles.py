@@ -107,3 +107,20 @@ class CrashOncePolicy(ToyPolicy):
 
 def crash_once_policy(suite: SuiteSpec) -> CrashOncePolicy:
     return CrashOncePolicy(suite)
+
+
+class SlowPolicy(ToyPolicy):
+    """ToyPolicy that sleeps at every call: episodes long enough to interrupt mid-flight."""
+
+    name = "slow"
+    seconds = 5.0
+
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        import time
+
+        time.sleep(self.seconds)
+        return super().sample(cond, noise)
+
+
+def slow_policy(suite: SuiteSpec) -> SlowPolicy:
+    return SlowPolicy(suite)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sqlite3
@@ -111,3 +112,47 @@ def test_a_nan_policy_run_records_failed_rows_that_show_reports(cli) -> None:
     assert code == 0 and "2 failed" in out
     code, shown, _ = cli("show", "1")
     assert code == 0 and "NonFiniteActions" in shown
+
+
+def _children(pid: int) -> set[int]:
+    found: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        found |= {int(c) for c in (task / "children").read_text().split()}
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state != "Z"
+
+
+def test_sigterm_stops_the_driver_and_its_workers_and_saves_the_status(tmp_path: Path) -> None:
+    tests = str(Path(__file__).parent)
+    env = {**os.environ, "INSPO_SCENE_CACHE": str(tmp_path / "scenes"), "PYTHONPATH": tests}
+    db = tmp_path / "termed.db"
+    command = [sys.executable, "-c", "from inspo_bench.cli import entry; entry()", "run", "--suite", "smoke",
+               "--policy", "doubles:slow_policy", "--workers", "2", "--db", f"sqlite:///{db}"]
+    proc = subprocess.Popen(command, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while len(_children(proc.pid)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+        time.sleep(8)  # the workers start up and are inside their first episodes (25 s each)
+        workers = _children(proc.pid)
+        assert len(workers) >= 2, "the run should have started its worker processes"
+        proc.send_signal(signal.SIGTERM)  # the driver alone, as `kill PID` or a scheduler sends it
+        assert proc.wait(timeout=10) == 130, "the driver stops without waiting for the episodes in flight"
+        deadline = time.monotonic() + 10
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(pid) for pid in workers), "no worker may outlive its driver"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    with sqlite3.connect(db) as conn:
+        assert conn.execute("SELECT status FROM runs").fetchall() == [("interrupted",)]
+        assert conn.execute("SELECT COUNT(*) FROM episodes").fetchone()[0] == 0

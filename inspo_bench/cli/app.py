@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
 import time
+from collections.abc import Iterator
 from typing import Annotated, Any
 
 import typer
@@ -86,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run the CLI; user mistakes become one line on stderr and exit code 2."""
     ARGV[:] = sys.argv[1:] if argv is None else argv
     try:
-        code = app(args=argv, prog_name="inspo-bench", standalone_mode=False)
+        with _sigterm_as_interrupt():
+            code = app(args=argv, prog_name="inspo-bench", standalone_mode=False)
     except UserError as exc:
         return _fail(str(exc))
     except typer.Exit as exc:
@@ -101,6 +105,23 @@ def main(argv: list[str] | None = None) -> int:
     if code == 130:  # typer turns Ctrl-C into exit code 130 and returns it
         return _interrupted()
     return code if isinstance(code, int) else 0
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM (kill, a batch scheduler) stops a run as Ctrl-C does: run status saved, workers stopped."""
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread (an embedding application): leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _interrupted() -> int:
