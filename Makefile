@@ -271,7 +271,7 @@ paper-can-image: install
 	$(BENCH) run --suite can_image --steerer inspo --np 32 --workers 2
 	$(BENCH) run --suite can_image --steerer best_of_n --workers 2
 	$(BENCH) run --suite can_image --steerer projection --target rollout --workers 2
-	$(BENCH) run --suite can_image --steerer guided --nfe 10 --w $(CAN_GUIDED_W) --workers 2
+	$(BENCH) run --suite can_image --steerer guided --nfe 10,100 --w $(CAN_GUIDED_W) --workers 2
 	$(BENCH) run --suite can_image --steerer none --policy diffusion --workers 2 --nominal
 	$(BENCH) run --suite can_image --steerer none --policy diffusion --workers 2
 	$(BENCH) table --suite can --out results/can_table.md
