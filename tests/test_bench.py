@@ -71,6 +71,7 @@ def test_replay_gives_the_same_plans_twice(recorded: list) -> None:
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow  # about 3 minutes: every method recorded, replayed and timed
 def test_benchmark_runs_and_writes_every_file(tmp_path: Path) -> None:
     config = BenchConfig(suite="smoke", scenes=1, steps=2, reps=1, warmup=0, np=4, np_sweep=(2, 4),
                          workers=(1,), throughput_scenes=1)

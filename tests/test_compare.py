@@ -32,10 +32,15 @@ def test_compare_command_pairs_two_runs(cli) -> None:
     assert "McNemar exact p" in out and "2 shared scenes" in out and "bootstrap 95% CI" in out
 
 
-def test_compare_refuses_unknown_runs_and_different_scene_sets(cli) -> None:
+def test_compare_refuses_unknown_runs(cli) -> None:
     assert cli("run", "--suite", "smoke", "--policy", TOY)[0] == 0
-    assert cli("run", "--suite", "smoke", "--policy", TOY, "--scene-seed", "3", "--scenes", "1")[0] == 0
     code, _, err = cli("compare", "1", "9")
     assert code == 2 and "no run 9" in err
+
+
+@pytest.mark.slow  # about 2 minutes: generating a scene set means solving its scenes with the expert
+def test_compare_refuses_different_scene_sets(cli) -> None:
+    assert cli("run", "--suite", "smoke", "--policy", TOY)[0] == 0
+    assert cli("run", "--suite", "smoke", "--policy", TOY, "--scene-seed", "3", "--scenes", "1")[0] == 0
     code, _, err = cli("compare", "1", "2")
     assert code == 2 and "different scene sets" in err

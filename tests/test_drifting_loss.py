@@ -8,6 +8,7 @@ between their modes and per-group normalisation keeps both.
 
 from __future__ import annotations
 
+import pytest
 import torch
 from torch import nn
 
@@ -85,6 +86,7 @@ def _both_modes_at(net: nn.Module, cond: float) -> bool:
     return min(shares) > 0.25
 
 
+@pytest.mark.slow  # about a minute of training
 def test_per_group_normalisation_keeps_a_rare_choice_that_batch_normalisation_collapses() -> None:
     assert _both_modes_at(_train_rare_choice(per_group=True), 0.9)
     assert not _both_modes_at(_train_rare_choice(per_group=False), 0.9)

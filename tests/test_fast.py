@@ -58,6 +58,7 @@ def test_a_policy_on_the_gemm_unet_samples_what_the_eager_one_does() -> None:
         accelerate(object())
 
 
+@pytest.mark.slow  # about 2 minutes of inductor compiles
 def test_a_fast_run_is_a_run_of_its_own_and_the_table_says_so(cli, isolated: Path) -> None:
     common = ("run", "--suite", "smoke", "--steerer", "none", "--scenes", "1")
     assert cli(*common)[0] == 0
