@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: libero-data policies-libero-state paper-libero-state policies-libero paper-libero policies-can-image paper-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: libero-data policies-libero-state paper-libero-state policies-libero paper-libero policies-can-image paper-can-image _can-rows install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -251,29 +251,23 @@ nominal-can: install
 # 1.5 h here with 2 workers). Steering defaults for Can come from suites/can.toml ([steerers.*]).
 CAN_GUIDED_W ?= 1,10,100
 paper-can: install
-	$(BENCH) run --suite can --steerer none --policy drifting --workers 2 --nominal
-	$(BENCH) run --suite can --steerer none --policy drifting --workers 2
-	$(BENCH) run --suite can --steerer inspo --np 32 --workers 2
-	$(BENCH) run --suite can --steerer best_of_n --workers 2
-	$(BENCH) run --suite can --steerer projection --target rollout,waypoints --workers 2
-	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2 --nominal
-	$(BENCH) run --suite can --steerer none --policy diffusion --workers 2
-	$(BENCH) run --suite can --steerer guided --nfe 10,100 --w $(CAN_GUIDED_W) --workers 2
-	$(BENCH) run --suite can --steerer inspo --np 8,16 --workers 2
-	$(BENCH) table --suite can --out results/can_table.md
-	$(BENCH) table --suite can --format latex --out results/can_table.tex
+	$(MAKE) --no-print-directory _can-rows SUITE=can
 
 # Table II's Image columns: the same rows on the 50 Can trials through the image policies (the cameras never
 # draw the sphere); `table --suite can` then shows State | Image side by side.
 paper-can-image: install
-	$(BENCH) run --suite can_image --steerer none --policy drifting --workers 2 --nominal
-	$(BENCH) run --suite can_image --steerer none --policy drifting --workers 2
-	$(BENCH) run --suite can_image --steerer inspo --np 32 --workers 2
-	$(BENCH) run --suite can_image --steerer best_of_n --workers 2
-	$(BENCH) run --suite can_image --steerer projection --target rollout --workers 2
-	$(BENCH) run --suite can_image --steerer guided --nfe 10,100 --w $(CAN_GUIDED_W) --workers 2
-	$(BENCH) run --suite can_image --steerer none --policy diffusion --workers 2 --nominal
-	$(BENCH) run --suite can_image --steerer none --policy diffusion --workers 2
+	$(MAKE) --no-print-directory _can-rows SUITE=can_image
+
+_can-rows:
+	$(BENCH) run --suite $(SUITE) --steerer none --policy drifting --workers 2 --nominal
+	$(BENCH) run --suite $(SUITE) --steerer none --policy drifting --workers 2
+	$(BENCH) run --suite $(SUITE) --steerer inspo --np 32 --workers 2
+	$(BENCH) run --suite $(SUITE) --steerer best_of_n --workers 2
+	$(BENCH) run --suite $(SUITE) --steerer projection --target rollout,waypoints --workers 2
+	$(BENCH) run --suite $(SUITE) --steerer none --policy diffusion --workers 2 --nominal
+	$(BENCH) run --suite $(SUITE) --steerer none --policy diffusion --workers 2
+	$(BENCH) run --suite $(SUITE) --steerer guided --nfe 10,100 --w $(CAN_GUIDED_W) --workers 2
+	$(BENCH) run --suite $(SUITE) --steerer inspo --np 8,16 --workers 2
 	$(BENCH) table --suite can --out results/can_table.md
 	$(BENCH) table --suite can --format latex --out results/can_table.tex
 
