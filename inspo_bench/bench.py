@@ -51,6 +51,7 @@ class Method:
 
     label: str  # may name the policy it runs: "Guided {policy} (10 NFE)"
     run: Recipe  # its suite_path is filled in per suite
+    key: str = ""  # its name for --methods
 
     def recipe(self, suite_path: str, fast: bool = False, device: str = CPU) -> Recipe:
         return dataclasses.replace(self.run, suite_path=suite_path, fast=fast, device=device)
@@ -70,8 +71,8 @@ class Method:
 
 
 def method(label: str, steerer: str, params: dict[str, Any] | None = None, policy: str | None = None,
-           nfe: int | None = None) -> Method:
-    return Method(label, Recipe("", steerer, params or {}, policy, False, nfe))
+           nfe: int | None = None, key: str = "") -> Method:
+    return Method(label, Recipe("", steerer, params or {}, policy, False, nfe), key)
 
 
 RECORDED_WITH = {"np": 32}  # the planner whose episodes define the recorded problems, whatever --np is
@@ -80,15 +81,23 @@ RECORDED_WITH = {"np": 32}  # the planner whose episodes define the recorded pro
 def default_methods(np_: int) -> list[Method]:
     """The paper's Table I rows, each at its documented default setting."""
     return [
-        method("Drifting (1 NFE)", "none", policy="drifting"),
-        method("Diffusion Policy (100 NFE)", "none", policy="diffusion", nfe=100),
-        method("Flow matching (10 NFE)", "none", policy="flow", nfe=10),
-        method("Guided {policy} (10 NFE)", "guided", nfe=10),
-        method("Guided {policy} (100 NFE)", "guided", nfe=100),
-        method("Best-of-N (N=32)", "best_of_n"),
-        method("Action projection (OSQP)", "projection"),
-        method(inspo_label(np_), "inspo", {"np": np_}),
+        method("Drifting (1 NFE)", "none", policy="drifting", key="drifting"),
+        method("Diffusion Policy (100 NFE)", "none", policy="diffusion", nfe=100, key="diffusion"),
+        method("Flow matching (10 NFE)", "none", policy="flow", nfe=10, key="flow"),
+        method("Guided {policy} (10 NFE)", "guided", nfe=10, key="guided-10"),
+        method("Guided {policy} (100 NFE)", "guided", nfe=100, key="guided-100"),
+        method("Best-of-N (N=32)", "best_of_n", key="best-of-n"),
+        method("Action projection (OSQP)", "projection", key="projection"),
+        method(inspo_label(np_), "inspo", {"np": np_}, key=INSPO_KEY),
     ]
+
+
+INSPO_KEY = "inspo"  # always compared: the benchmark is about it
+
+
+def compared_methods(config: BenchConfig) -> list[Method]:
+    """The paper's rows that --methods keeps (all by default; INSPO always)."""
+    return [m for m in default_methods(config.np) if not config.methods or m.key in {*config.methods, INSPO_KEY}]
 
 
 @dataclass
@@ -394,6 +403,7 @@ class BenchConfig:
     throughput_scenes: int = 10
     fast: bool = False  # also time each compared method on the compiled GEMM U-Net (policies/fast.py)
     device: str = CPU  # where every timed method's networks compute (the recording stays on the CPU)
+    methods: tuple[str, ...] = ()  # the compared methods' keys (empty: all); INSPO is always timed
 
     def validate(self) -> None:
         for name in ("scenes", "steps", "reps", "threads", "np", "throughput_scenes"):
@@ -405,6 +415,9 @@ class BenchConfig:
             raise UserError("INSPO needs at least 2 particles (--np, --np-sweep)")
         if min(self.workers, default=1) < 1:
             raise UserError("--workers values must be at least 1")
+        known = [m.key for m in default_methods(self.np)]
+        if unknown := [k for k in self.methods if k not in known]:
+            raise UserError(f"--methods: unknown method(s) {', '.join(unknown)} (known: {', '.join(known)})")
         load_suite(self.suite)  # an unknown or broken suite is refused before anything starts
         resolve_device(self.device)
 
@@ -470,7 +483,7 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
         methods = [m for m in (m.on(suite) for m in bench_methods(config)) if m.available(suite)]
         device, target = config.device, resolve_device(config.device)
         runs = {m.label: MethodRun(suite_path, m, device=device) for m in methods}
-        compared = {m.on(suite).label for m in default_methods(config.np)}  # the sweep's extra N_p stay eager
+        compared = {m.on(suite).label for m in compared_methods(config)}  # the sweep's extra N_p stay eager
         fast_runs = {m.label: MethodRun(suite_path, m, True, device) for m in methods if m.label in compared} \
             if config.fast else {}
         probes = {n: PassProbe(suite_path, n, device) for n in sorted({*config.np_sweep, config.np})}
@@ -512,7 +525,7 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
             rates.append(throughput(suite_path, method("INSPO", "inspo", {"np": config.np}), scenes, workers, device))
     finally:
         torch.set_num_threads(previous_threads)
-    latency = [run.timing for m in default_methods(config.np) for run in (runs.get(m.on(suite).label),
+    latency = [run.timing for m in compared_methods(config) for run in (runs.get(m.on(suite).label),
                                                                             fast_runs.get(m.on(suite).label)) if run]
     once = None if twin is None else EncodeOnce(twin.name, FIXED_ITERATIONS, encode_once["image"].timing,
                                                 encode_once["state"].timing, encode_once["encoder"].ms)
@@ -531,7 +544,7 @@ def inspo_label(np_: int) -> str:
 def bench_methods(config: BenchConfig) -> list[Method]:
     """The comparison's methods, then INSPO at every other N_p of the sweep."""
     extra = [method(inspo_label(n), "inspo", {"np": n}) for n in sorted(set(config.np_sweep)) if n != config.np]
-    return default_methods(config.np) + extra
+    return compared_methods(config) + extra
 
 
 def stage_count(config: BenchConfig) -> int:
@@ -539,7 +552,7 @@ def stage_count(config: BenchConfig) -> int:
     suite = load_suite(config.suite)
     twin = state_twin(suite) is not None
     methods = sum(m.available(suite) for m in bench_methods(config)) + \
-        config.fast * sum(m.available(suite) for m in default_methods(config.np))
+        config.fast * sum(m.available(suite) for m in compared_methods(config))
     per_rep = methods + len({*config.np_sweep, config.np}) + 3 * twin
     return 3 + twin + config.reps * per_rep + len(config.workers)
 

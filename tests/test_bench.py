@@ -13,6 +13,7 @@ import torch
 from inspo_bench.bench import (
     BenchConfig,
     Timing,
+    compared_methods,
     limit_ms,
     percentile,
     record,
@@ -50,6 +51,14 @@ def test_fast_speedups_pair_each_method_with_its_fast_row() -> None:
     assert report.fast_speedups() == {"Drifting (1 NFE)": 2.0}
     assert report.fast_agreement() == {"Drifting (1 NFE)": 0.5}
     assert report.median("Drifting") == 5.0  # the eager row, listed first, is what the ratios use
+
+
+def test_methods_keeps_the_named_rows_and_always_inspo() -> None:
+    kept = compared_methods(BenchConfig(methods=("guided-10", "drifting")))
+    assert [m.key for m in kept] == ["drifting", "guided-10", "inspo"]
+    assert len(compared_methods(BenchConfig())) == 8
+    assert stage_count(BenchConfig(methods=("drifting",), np_sweep=(32,), workers=(1,), fast=True)) == \
+        3 + 3 * (2 + 2 + 1) + 1  # record, peak, count; per pass 2 methods, 2 fast rows, 1 probe; 1 throughput
 
 
 def test_limit_counts_backward_passes_only_for_steps_taken() -> None:

@@ -33,6 +33,7 @@ TOY = "doubles:toy_policy"
     (("bench", "--workers", "1,1.5"), "--workers wants integers"),
     (("bench", "--reps", "0"), "--reps must be at least 1"),
     (("bench", "--np", "1"), "INSPO needs at least 2 particles"),
+    (("bench", "--methods", "drifting,nope"), "--methods: unknown method(s) nope"),
     (("bench", "--suite", "nope"), "unknown suite 'nope'"),
 ])
 def test_bad_input_is_one_line_exit_2(cli, args: tuple[str, ...], message: str) -> None:

@@ -119,6 +119,9 @@ def bench(
     fast: Annotated[bool, typer.Option("--fast", help="Also time every method on the compiled GEMM U-Net "
                                        "(policies/fast.py), beside its eager row.")] = False,
     device: DeviceOption = "cpu",
+    methods: Annotated[str, typer.Option("--methods", help="Compared methods, a comma list of drifting, diffusion, "
+                                         "flow, guided-10, guided-100, best-of-n, projection (default: all); "
+                                         "INSPO always runs.")] = "",
     out_dir: Annotated[Path, typer.Option("--out", help="Directory for the CSV, Markdown, JSON and PNG files.")]
     = Path("results/bench"),
 ) -> None:
@@ -128,7 +131,8 @@ def bench(
 
     config = BenchConfig(suite=suite, scenes=n_scenes, steps=steps, reps=reps, warmup=warmup, threads=threads,
                          np=np_, np_sweep=_ints("np-sweep", np_sweep), workers=_ints("workers", workers),
-                         throughput_scenes=throughput_scenes, fast=fast, device=device)
+                         throughput_scenes=throughput_scenes, fast=fast, device=device,
+                         methods=tuple(m.strip() for m in methods.split(",") if m.strip()))
     config.validate()
     stages = stage_count(config)
     with progress_bar() as progress:

@@ -134,6 +134,11 @@ class FastUnet(nn.Module):
         return self.head(through_levels(self, h, film, channels=-1))[:, :length]
 
 
+# The compiled graph's wrapper in C++ rather than Python, for its ~80 kernel and GEMM calls a pass: 2-7% off a
+# batch-32 pass (docs/latency.md).
+COMPILE_OPTIONS = {"cpp_wrapper": True}
+
+
 def accelerate(policy: Any, compile_net: bool = True) -> Any:
     """The policy with its U-Net replaced by the GEMM form, compiled by inductor for the shapes it meets
     (each batch size and grad mode compiles once per process, then hits torch's on-disk cache) unless
@@ -144,5 +149,5 @@ def accelerate(policy: Any, compile_net: bool = True) -> Any:
     if not isinstance(unet, ConditionalUnet1D):
         raise UserError(f"--fast: policy '{getattr(policy, 'name', policy)}' has no ConditionalUnet1D to accelerate")
     fast = FastUnet(unet)
-    setattr(owner, name, torch.compile(fast, dynamic=False) if compile_net else fast)
+    setattr(owner, name, torch.compile(fast, dynamic=False, options=COMPILE_OPTIONS) if compile_net else fast)
     return policy

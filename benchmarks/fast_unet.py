@@ -1,0 +1,144 @@
+"""Where the --fast U-Net's batch-32 pass goes, and the variants measured against it, in one process.
+
+    python benchmarks/fast_unet.py [--suite pusht] [--batch 32] [--threads 2] [--rounds 10]
+
+Times, interleaved (every variant once per round, so a slow spell hits them all), the forward pass without
+gradients and the forward + noise-gradient pass of:
+- `shipped`: policies/fast.py as `--fast` compiles it (C++ wrapper);
+- `python wrapper`: the same graph with inductor's default Python wrapper;
+- `per-channel GroupNorm`: group statistics as per-(batch, channel) sums over the length, then over each
+  group's channels (a layout inductor vectorizes along the channels), C++ wrapper;
+then the pass's GEMMs alone (their shapes recorded from one eager pass, replayed back to back), which bound
+what any element-wise work could give back. Prints medians, GFLOP/s and the fraction of the dense fp32 GEMM
+peak measured in the same process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from torch.nn import functional
+from torch.utils._python_dispatch import TorchDispatchMode
+
+from inspo_bench.policies import fast
+from inspo_bench.policies.shipped import drifting
+from inspo_bench.roofline import count_flops, gemm_peak_gflops
+from inspo_bench.spec import load_suite
+
+GEMMS = (torch.ops.aten.addmm.default, torch.ops.aten.mm.default)
+
+
+class PerChannelGroupNormMish(fast.GroupNormMish):
+    """The alternative: sums over the length per (batch, channel), then over the group's channels."""
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        centred = h - self._group_mean(h)
+        scale = torch.rsqrt(self._group_mean(centred * centred) + self.eps) * self.weight
+        return functional.mish(torch.addcmul(self.bias, centred, scale))
+
+    def _group_mean(self, h: torch.Tensor) -> torch.Tensor:
+        batch, length, channels = h.shape
+        per_group = channels // self.groups
+        sums = h.sum(dim=1).view(batch, self.groups, per_group).sum(dim=-1)
+        return (sums / (length * per_group)).repeat_interleave(per_group, dim=1)[:, None]
+
+
+class GemmRecorder(TorchDispatchMode):
+    """Keeps a copy of every GEMM's arguments that runs under it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list[tuple[Any, list[Any]]] = []
+
+    def __torch_dispatch__(self, func: Any, types: Any, args: Any = (), kwargs: Any = None) -> Any:
+        if func in GEMMS:
+            self.calls.append((func, [a.detach().clone() if isinstance(a, torch.Tensor) else a for a in args]))
+        return func(*args, **(kwargs or {}))
+
+
+def build(unet: Any, norm: type[fast.GroupNormMish], options: dict[str, Any]) -> Any:
+    saved = fast.GroupNormMish
+    fast.GroupNormMish = norm  # Block builds its norm from the module's name
+    try:
+        return torch.compile(fast.FastUnet(unet), dynamic=False, options=options)
+    finally:
+        fast.GroupNormMish = saved
+
+
+def passes(net: Any, x: torch.Tensor, t: torch.Tensor, c: torch.Tensor) -> dict[str, Callable[[], Any]]:
+    def forward() -> Any:
+        with torch.no_grad():
+            return net(x, t, c)
+
+    def forward_backward() -> Any:
+        noise = x.clone().requires_grad_(True)
+        return torch.autograd.grad(net(noise, t, c).pow(2).sum(), noise)
+
+    return {"forward": forward, "forward+backward": forward_backward}
+
+
+def median_ms(fn: Callable[[], Any], calls: int) -> float:
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        fn()
+        times.append(1e3 * (time.perf_counter() - start))
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--suite", default="pusht")
+    parser.add_argument("--batch", type=int, default=32)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=10)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    policy = drifting(load_suite(args.suite))
+    unet = policy.net.unet if hasattr(policy.net, "unet") else policy.net
+    generator = torch.Generator().manual_seed(0)
+    x = torch.randn(args.batch, *policy.noise_shape, generator=generator)
+    t = torch.zeros(args.batch, dtype=torch.long)
+    c = torch.randn(args.batch, unet.down[0][0].film[1].in_features - unet.step_embed.dim, generator=generator)
+    variants = {"shipped": build(unet, fast.GroupNormMish, fast.COMPILE_OPTIONS),
+                "python wrapper": build(unet, fast.GroupNormMish, {}),
+                "per-channel GroupNorm": build(unet, PerChannelGroupNormMish, fast.COMPILE_OPTIONS)}
+    eager = passes(fast.FastUnet(unet), x, t, c)
+    flops = {kind: count_flops(fn)[1] for kind, fn in eager.items()}
+    timed = {(name, kind): fn for name, net in variants.items() for kind, fn in passes(net, x, t, c).items()}
+    for key, fn in timed.items():  # compile (or load from torch's cache) and warm up
+        for _ in range(3):
+            fn()
+        print(f"ready: {key[0]}, {key[1]}", flush=True)
+    gemms = {}
+    for kind, fn in eager.items():
+        recorder = GemmRecorder()
+        with recorder:
+            fn()
+        gemms[kind] = recorder.calls
+    for kind, calls in gemms.items():
+        timed["GEMMs alone", kind] = lambda calls=calls: [f(*a) for f, a in calls]
+    peak = gemm_peak_gflops()
+    samples: dict[tuple[str, str], list[float]] = {key: [] for key in timed}
+    for _ in range(args.rounds):
+        for key, fn in timed.items():
+            samples[key].append(median_ms(fn, 10))
+    peak = max(peak, gemm_peak_gflops())
+    print(f"\nbatch {args.batch}, {args.threads} threads, fp32 GEMM peak {peak:.1f} GFLOP/s; "
+          f"GFLOP a pass: forward {flops['forward'] / 1e9:.3f}, "
+          f"forward+backward {flops['forward+backward'] / 1e9:.3f}; "
+          f"GEMMs a pass: forward {len(gemms['forward'])}, forward+backward {len(gemms['forward+backward'])}")
+    print(f"{'variant':24s} {'pass':18s} {'median ms':>10s} {'GFLOP/s':>8s} {'of peak':>8s}")
+    for (name, kind), values in samples.items():
+        ms = statistics.median(values)
+        rate = flops[kind] / ms / 1e6
+        print(f"{name:24s} {kind:18s} {ms:10.2f} {rate:8.1f} {rate / peak:8.2f}")
+
+
+if __name__ == "__main__":
+    main()
