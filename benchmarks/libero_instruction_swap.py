@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import argparse
 
-from libero_rim_points import task_list
-
 from inspo_bench.scenestore import frozen_scenes
 from inspo_bench.spec import load_suite
 from inspo_bench.tasks.libero_spatial.libero import spatial_tasks
 from inspo_bench.tasks.libero_spatial.reach import reach
-from inspo_bench.tasks.libero_spatial.scenes import SEEDS_PER_TASK, TASKS
+from inspo_bench.tasks.libero_spatial.scenes import SEEDS_PER_TASK, TASKS, task_list
 from inspo_bench.worker import make_policy
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from inspo_bench.demos import episode_bounds
 from inspo_bench.tasks.libero_spatial.expert import RIM_CANDIDATES, LiberoExpert, Style
-from inspo_bench.tasks.libero_spatial.scenes import NO_OBSTACLE, TASKS, shared_world
+from inspo_bench.tasks.libero_spatial.scenes import NO_OBSTACLE, TASKS, shared_world, task_list
 from inspo_bench.tasks.libero_spatial.sim import GRIPPER
 
 EEF, BOWL_OBS = slice(0, 3), slice(9, 12)  # the low-dim observation's eef and first bowl positions
@@ -53,15 +53,6 @@ def pinched_per_point(demos: Path) -> dict[int, list[int]]:
                                                                  abs(RIM_CANDIDATES[k][1] - angle)))
         counts[int(task)][nearest] += 1
     return counts
-
-
-def task_list(text: str) -> list[int]:
-    """'4', '4,6,9' or '0-9'."""
-    tasks: list[int] = []
-    for part in text.split(","):
-        first, _, last = part.partition("-")
-        tasks += range(int(first), int(last or first) + 1)
-    return tasks
 
 
 def main() -> None:

@@ -26,6 +26,15 @@ NO_OBSTACLE = np.array([0.0, 0.0, -1.0])  # expert runs are nominal: the sphere 
 DEMO_OBSTACLE_RADIUS = 0.05  # the worlds scenes and demonstrations use draw it this size (never in the way)
 
 
+def task_list(text: str) -> list[int]:
+    """Task indices from a command line: '4', '4,6,9' or '0-9' (the benchmarks' --tasks)."""
+    tasks: list[int] = []
+    for part in text.split(","):
+        first, _, last = part.partition("-")
+        tasks += range(int(first), int(last or first) + 1)
+    return tasks
+
+
 @functools.cache
 def shared_world(task: int) -> LiberoSim:
     """One world per task per process, shared by the scene generator and the demonstrations (~15 s to build)."""
