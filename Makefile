@@ -144,8 +144,9 @@ policies-libero: install-libero
 	  > results/logs/train_libero_flow.log 2>&1
 
 # Table IV: every method on the 50 LIBERO-Spatial trials, the sphere not drawn and drawn into the images;
-# `table --suite libero_spatial` shows Not Rendered | Rendered side by side.
-LIBERO_GUIDED_W ?= 1,10,100
+# `table --suite libero_spatial` shows Not Rendered | Rendered side by side. Guided flow's strengths: the best
+# measured (w = 100) in the middle of three one order of magnitude apart (docs/tables/table4_libero.md).
+LIBERO_GUIDED_W ?= 10,100,1000
 paper-libero: install-libero
 	for s in libero_spatial libero_spatial_rendered; do \
 	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 --nominal && \
