@@ -75,6 +75,7 @@ def method(label: str, steerer: str, params: dict[str, Any] | None = None, polic
     return Method(label, Recipe("", steerer, params or {}, policy, False, nfe), key)
 
 
+INSPO_KEY = "inspo"  # always compared: the benchmark is about it
 RECORDED_WITH = {"np": 32}  # the planner whose episodes define the recorded problems, whatever --np is
 
 
@@ -90,9 +91,6 @@ def default_methods(np_: int) -> list[Method]:
         method("Action projection (OSQP)", "projection", key="projection"),
         method(inspo_label(np_), "inspo", {"np": np_}, key=INSPO_KEY),
     ]
-
-
-INSPO_KEY = "inspo"  # always compared: the benchmark is about it
 
 
 def compared_methods(config: BenchConfig) -> list[Method]:

@@ -33,7 +33,7 @@ def table(
 
     if fmt not in tables.FORMATS:
         raise UserError(f"--format must be one of {', '.join(tables.FORMATS)}, got '{fmt}'")
-    extra = tuple(c.strip() for c in (columns or "").split(",") if c.strip())
+    extra = _names(columns or "")
     if set(extra) - set(tables.COLUMN_SETS):
         raise UserError(f"--columns must be among {', '.join(tables.COLUMN_SETS)}, got '{columns}'")
     frame = tables.summary_frame(db.open_db(db_url), suite, pool)
@@ -95,6 +95,11 @@ def _render(name: str, scene_set: str, group: Any, fmt: str, extra: tuple[str, .
     return _emit(title, header, body, fmt, titled)
 
 
+def _names(raw: str) -> tuple[str, ...]:
+    """A comma list of names, blanks dropped ('a, b,' -> ('a', 'b'))."""
+    return tuple(name for name in (part.strip() for part in raw.split(",")) if name)
+
+
 def _ints(flag: str, raw: str) -> tuple[int, ...]:
     values = numbers(flag, raw)
     if not values or not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
@@ -132,7 +137,7 @@ def bench(
     config = BenchConfig(suite=suite, scenes=n_scenes, steps=steps, reps=reps, warmup=warmup, threads=threads,
                          np=np_, np_sweep=_ints("np-sweep", np_sweep), workers=_ints("workers", workers),
                          throughput_scenes=throughput_scenes, fast=fast, device=device,
-                         methods=tuple(m.strip() for m in methods.split(",") if m.strip()))
+                         methods=_names(methods))
     config.validate()
     stages = stage_count(config)
     with progress_bar() as progress:

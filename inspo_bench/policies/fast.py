@@ -134,8 +134,8 @@ class FastUnet(nn.Module):
         return self.head(through_levels(self, h, film, channels=-1))[:, :length]
 
 
-# The compiled graph's wrapper in C++ rather than Python, for its ~80 kernel and GEMM calls a pass: 2-7% off a
-# batch-32 pass (docs/latency.md).
+# The compiled graph's wrapper in C++ rather than Python, for its ~80 kernel and GEMM calls a pass: 7-8% off a
+# batch-32 pass, measured interleaved by benchmarks/fast_unet.py (docs/latency.md).
 COMPILE_OPTIONS = {"cpp_wrapper": True}
 
 
