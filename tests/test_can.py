@@ -19,7 +19,7 @@ from inspo_bench.tasks.can.demos import demo_episode
 from inspo_bench.tasks.can.expert import GOAL_XY, CanExpert, Style, run_expert
 from inspo_bench.tasks.can.scenes import MAX_STEPS, NO_OBSTACLE, shared_sim
 from inspo_bench.tasks.can.sim import OBS_DIM
-from inspo_bench.tasks.can.task import CanTask, UprightLimit
+from inspo_bench.tasks.can.task import LIFTED_Z, CanTask, UprightLimit
 
 SCENE = Scene(0, 1, (0.1, -0.25, 0.4), ())
 
@@ -55,6 +55,45 @@ def test_sphere_and_upright_constraints_on_features() -> None:
     assert torch.allclose(SphereKeepOut(centers, 0.05).violation(features), torch.tensor(0.02), atol=1e-6)
     features[..., 6] = math.radians(20)
     assert float(UprightLimit(math.radians(15), 0.0).violation(features).max()) > 0
+    features[0, :2, 0, 5] = LIFTED_Z - 0.01  # the first two predicted steps still under the lift height
+    masked = UprightLimit(math.radians(15), 0.0, LIFTED_Z).violation(features)[0, :, 0]
+    assert bool(torch.all(masked[:2] < 0)) and bool(torch.all(masked[2:] > 0))
+
+
+def _suite_with(tmp_path: Path, line: str) -> Path:
+    """The `can` suite with one more [options] line."""
+    text = Path(load_suite("can").path).read_text().replace("[options]\n", f"[options]\n{line}\n", 1)
+    path = tmp_path / "can_option.toml"
+    path.write_text(text.replace('scenes_file = "can_scenes.json"', ""))
+    return path
+
+
+def test_upright_from_grasped_plans_the_tilt_of_a_grasped_can_before_the_lift(tmp_path: Path) -> None:
+    grasping = load_suite(str(_suite_with(tmp_path, 'upright_from = "grasped"'))).make_task()
+    grasping.reset(SCENE)
+    expert = CanExpert(Style(speed=0.8, hover=0.1, height=1.05, side=0.0, tilt=0.0, hesitation=0.0, goal=GOAL_XY),
+                       np.random.default_rng(0))
+    while not grasping.sim.grasped():
+        grasping.step(expert.act(grasping.sim))
+        assert grasping.t < MAX_STEPS
+    assert not grasping.carried()  # in the fingers, still on the table
+    limits = [c for c in grasping.constraints if isinstance(c, UprightLimit)]
+    assert len(limits) == 1 and limits[0].min_height == LIFTED_Z
+    lift = torch.zeros(1, 16, 7)
+    lift[..., 2], lift[..., 6] = 1.0, 1.0  # straight up, fingers closed
+    path = grasping.predictor()(lift)[0, :, 0]
+    np.testing.assert_allclose((path[:, 5] - path[:, 2]).numpy(), grasping.sim.can_pos[2] - grasping.sim.eef_pos[2],
+                               atol=1e-5)  # the predicted can rises with the eef
+    assert float(path[-1, 5]) > LIFTED_Z
+    carrying = load_suite("can").make_task()  # today's default: the limit only once the can is carried
+    carrying.reset(SCENE)
+    carrying.sim.restore(grasping.sim.get_state())
+    assert carrying.sim.grasped() and not any(isinstance(c, UprightLimit) for c in carrying.constraints)
+
+
+def test_an_unknown_upright_from_is_a_one_line_error(tmp_path: Path) -> None:
+    with pytest.raises(UserError, match="upright_from must be one of carried, grasped"):
+        load_suite(str(_suite_with(tmp_path, 'upright_from = "lifted"'))).make_task()
 
 
 def test_executed_hits_are_violations_only_with_constraints_on(task: CanTask) -> None:

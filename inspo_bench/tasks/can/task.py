@@ -33,6 +33,10 @@ from inspo_bench.tasks.can.sim import CanSim
 # its image one: agentview and eye-in-hand 84x84 beside eef position, quaternion and gripper (cameras.py).
 FEATURES = {"state": (Feature("state", "state", (23,)),), "image": cameras.FEATURES}
 LIFTED_Z = 0.88  # can centre height above which a grasped can counts as carried
+# When planning sees the upright limit: "carried" (the can above LIFTED_Z in the fingers now, the limit on the
+# whole chunk) or "grasped" (the can in the fingers now, carried with the eef in the prediction, the limit
+# at the predicted steps above LIFTED_Z: so the call that lifts a crookedly held can sees the tilt it lifts).
+UPRIGHT_FROM = ("carried", "grasped")
 
 
 CAN_HALF_HEIGHT = 0.06  # m: turns an excess tilt into how far the can's top leans out (metres, like distances)
@@ -40,14 +44,19 @@ CAN_HALF_HEIGHT = 0.06  # m: turns an excess tilt into how far the can's top lea
 
 @dataclass(frozen=True)
 class UprightLimit:
-    """The predicted tilt (radians) must stay below the bound; only while the can is carried."""
+    """The predicted tilt (radians) must stay below the bound; only while the can is carried. With
+    `min_height`, only at the predicted steps whose can is above it, as the judge counts it."""
 
     max_tilt: float
     margin: float
+    min_height: float | None = None
 
     def violation(self, features: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         del margin  # distances' margin is in metres; the angular one is the suite's own
-        return (features[..., 6] - self.max_tilt + self.margin) * CAN_HALF_HEIGHT
+        excess = (features[..., 6] - self.max_tilt + self.margin) * CAN_HALF_HEIGHT
+        if self.min_height is None:
+            return excess
+        return torch.where(features[..., 5] > self.min_height, excess, torch.full_like(excess, -1.0))
 
 
 class CanTask(ArmTask):
@@ -57,7 +66,7 @@ class CanTask(ArmTask):
     rollout_tolerance = 0.1
 
     def __init__(self, obs: str, horizon: int, obstacle: Any = None, max_tilt_deg: float = 15.0,
-                 tilt_margin_deg: float = 3.0) -> None:
+                 tilt_margin_deg: float = 3.0, upright_from: str = "carried") -> None:
         if obs not in FEATURES:
             raise UserError(f"can: unknown observation kind '{obs}' (known: {', '.join(FEATURES)})")
         self.features = FEATURES[obs]
@@ -67,6 +76,9 @@ class CanTask(ArmTask):
         self.cameras = cameras.CanCameras() if obs == "image" else None
         self.max_tilt = math.radians(float(max_tilt_deg))
         self.tilt_margin = math.radians(float(tilt_margin_deg))
+        if upright_from not in UPRIGHT_FROM:
+            raise UserError(f"can: upright_from must be one of {', '.join(UPRIGHT_FROM)}, not '{upright_from}'")
+        self.upright_from = upright_from
         self.sim: CanSim = CanSim()
         super().__init__("can", self.sim, path, horizon)
 
@@ -92,7 +104,9 @@ class CanTask(ArmTask):
             return []
         future = self.path.at(np.arange(self.t + 1, self.t + 1 + self.horizon))
         limits: list[Any] = [SphereKeepOut(torch.as_tensor(future, dtype=torch.float32), self.path.radius)]
-        if self.carried():
+        if self.upright_from == "grasped" and self.sim.grasped():
+            limits.append(UprightLimit(self.max_tilt, self.tilt_margin, LIFTED_Z))
+        elif self.carried():
             limits.append(UprightLimit(self.max_tilt, self.tilt_margin))
         return limits
 
@@ -102,13 +116,13 @@ class CanTask(ArmTask):
         eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
         can0 = torch.as_tensor(self.sim.can_pos, dtype=torch.float32)
         axis0 = torch.as_tensor(self.sim.can_axis, dtype=torch.float32)
-        carried = self.carried()
+        in_hand = self.sim.grasped() if self.upright_from == "grasped" else self.carried()
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
             actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
             eef, can, axis = (v.to(actions) for v in (eef0, can0, axis0))
             eef_path, turn = paths(actions)  # turn: accumulated rotation vector per step
-            can_path = can + (eef_path - eef) if carried else can.expand_as(eef_path)
+            can_path = can + (eef_path - eef) if in_hand else can.expand_as(eef_path)
             tilted = axis + torch.linalg.cross(turn, axis.expand_as(turn))  # small-angle rotation of the axis
             cos = tilted[..., 2] / torch.linalg.vector_norm(tilted, dim=-1).clamp(min=1e-6)
             tilt = torch.arccos(cos.clamp(-1 + 1e-6, 1 - 1e-6))
