@@ -17,17 +17,16 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-import mujoco
 import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
 from inspo_bench.scenestore import frozen_scenes
 from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.tasks.arm.rollout import rotation_steps
+from inspo_bench.tasks.arm.sim import ROT_SCALE
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker
-
-ROT_PER_UNIT = 0.5  # rad per unit of the OSC rotation command (docs/tasks/can.md)
 
 
 class FirstViolation:
@@ -35,9 +34,7 @@ class FirstViolation:
 
     def __init__(self, worker: Worker, window: tuple[int, int] | None) -> None:
         self.task, self.window = worker.task, window
-        sim = self.task.sim.env.sim
-        self.shoulder = sim.data._data.xpos[mujoco.mj_name2id(sim.model._model, mujoco.mjtObj.mjOBJ_BODY,
-                                                              "robot0_link2")].copy()
+        self.shoulder = self.task.sim.body_pos(self.task.sim.env.sim.model.body_name2id("robot0_link2"))
         self.predicted_tilt: np.ndarray = np.zeros(0)
         self.plan_note, self.k, self.reported = "", 0, False
         self.last_actions: np.ndarray = np.zeros((0, 7))
@@ -56,8 +53,8 @@ class FirstViolation:
         self.k += 1
         tilt = np.degrees(task.tilt())
         if self.window and self.window[0] <= env_step <= self.window[1]:
-            turned = (Rotation.from_quat(task.sim.eef_quat) * Rotation.from_quat(self.quat).inv()).as_rotvec()
-            print(f"  step {env_step}: rotation commanded {np.round(self.last_actions[k, 3:6] * ROT_PER_UNIT, 3)}"
+            turned = rotation_steps(self.quat, task.sim.eef_quat)
+            print(f"  step {env_step}: rotation commanded {np.round(self.last_actions[k, 3:6] * ROT_SCALE, 3)}"
                   f" made {np.round(turned, 3)} rad; tilt {tilt:.1f} (predicted {self.predicted_tilt[k]:.1f})")
         self.quat = task.sim.eef_quat
         if outcome.violated and not self.reported:

@@ -60,12 +60,17 @@ def test_sphere_and_upright_constraints_on_features() -> None:
     assert bool(torch.all(masked[:2] < 0)) and bool(torch.all(masked[2:] > 0))
 
 
-def _suite_with(tmp_path: Path, line: str) -> Path:
-    """The `can` suite with one more [options] line."""
-    text = Path(load_suite("can").path).read_text().replace("[options]\n", f"[options]\n{line}\n", 1)
-    path = tmp_path / "can_option.toml"
+def _edited_can_suite(tmp_path: Path, old: str, new: str) -> Path:
+    """A copy of the `can` suite with its first `old` replaced by `new` (and its own scenes, not the frozen ones)."""
+    text = Path(load_suite("can").path).read_text().replace(old, new, 1)
+    path = tmp_path / "can_edited.toml"
     path.write_text(text.replace('scenes_file = "can_scenes.json"', ""))
     return path
+
+
+def _suite_with(tmp_path: Path, line: str) -> Path:
+    """The `can` suite with one more [options] line."""
+    return _edited_can_suite(tmp_path, "[options]\n", f"[options]\n{line}\n")
 
 
 def test_upright_from_grasped_plans_the_tilt_of_a_grasped_can_before_the_lift(tmp_path: Path) -> None:
@@ -153,17 +158,13 @@ def test_the_expert_pauses_and_straightens_up_mid_transport() -> None:
 
 
 def test_bad_obstacle_options_are_one_line_errors(tmp_path: Path) -> None:
-    text = (Path(load_suite("can").path)).read_text().replace("radius = 0.05", "radius = -1")
-    path = tmp_path / "can_bad.toml"
-    path.write_text(text.replace('scenes_file = "can_scenes.json"', ""))
+    path = _edited_can_suite(tmp_path, "radius = 0.05", "radius = -1")
     with pytest.raises(UserError, match="positive radius"):
         load_suite(str(path)).make_task()
 
 
 def test_violation_unit_must_be_positive_and_scales_the_cost(tmp_path: Path) -> None:
-    text = (Path(load_suite("can").path)).read_text().replace("violation_unit = 0.002", "violation_unit = 0")
-    path = tmp_path / "can_zero.toml"
-    path.write_text(text.replace('scenes_file = "can_scenes.json"', ""))
+    path = _edited_can_suite(tmp_path, "violation_unit = 0.002", "violation_unit = 0")
     with pytest.raises(UserError, match="'violation_unit' must be a finite number > 0"):
         load_suite(str(path))
     assert load_suite("can").semantic()["violation_unit"] == 0.002

@@ -56,7 +56,8 @@ class UprightLimit:
         excess = (features[..., 6] - self.max_tilt + self.margin) * CAN_HALF_HEIGHT
         if self.min_height is None:
             return excess
-        return torch.where(features[..., 5] > self.min_height, excess, torch.full_like(excess, -1.0))
+        below = torch.full_like(excess, -1.0)  # a metre inside the limit: no hinge, feasible
+        return torch.where(features[..., 5] > self.min_height, excess, below)
 
 
 class CanTask(ArmTask):
@@ -104,11 +105,14 @@ class CanTask(ArmTask):
             return []
         future = self.path.at(np.arange(self.t + 1, self.t + 1 + self.horizon))
         limits: list[Any] = [SphereKeepOut(torch.as_tensor(future, dtype=torch.float32), self.path.radius)]
-        if self.upright_from == "grasped" and self.sim.grasped():
-            limits.append(UprightLimit(self.max_tilt, self.tilt_margin, LIFTED_Z))
-        elif self.carried():
-            limits.append(UprightLimit(self.max_tilt, self.tilt_margin))
+        if self._in_hand():
+            from_grasp = self.upright_from == "grasped"
+            limits.append(UprightLimit(self.max_tilt, self.tilt_margin, LIFTED_Z if from_grasp else None))
         return limits
+
+    def _in_hand(self) -> bool:
+        """Whether planning carries the can with the eef and sees the upright limit (`upright_from`)."""
+        return self.sim.grasped() if self.upright_from == "grasped" else self.carried()
 
     def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:
         """Chunks (B, T, 7) -> (B, T, 1, 7): eef xyz, can xyz (carried with the eef once grasped), can tilt."""
@@ -116,7 +120,7 @@ class CanTask(ArmTask):
         eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
         can0 = torch.as_tensor(self.sim.can_pos, dtype=torch.float32)
         axis0 = torch.as_tensor(self.sim.can_axis, dtype=torch.float32)
-        in_hand = self.sim.grasped() if self.upright_from == "grasped" else self.carried()
+        in_hand = self._in_hand()
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
             actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
