@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from inspo_bench.scenestore import frozen_scenes
 from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.tasks.arm.reach import shoulder_of
 from inspo_bench.tasks.arm.rollout import rotation_steps
 from inspo_bench.tasks.arm.sim import ROT_SCALE
 from inspo_bench.tasks.base import StepOutcome
@@ -34,7 +35,8 @@ class FirstViolation:
 
     def __init__(self, worker: Worker, window: tuple[int, int] | None) -> None:
         self.task, self.window = worker.task, window
-        self.shoulder = self.task.sim.body_pos(self.task.sim.env.sim.model.body_name2id("robot0_link2"))
+        self.shoulder = shoulder_of(self.task.sim)
+        self.farthest = 0.0  # the eef's largest distance from the shoulder so far, m
         self.predicted_tilt: np.ndarray = np.zeros(0)
         self.plan_note, self.k, self.reported = "", 0, False
         self.last_actions: np.ndarray = np.zeros((0, 7))
@@ -57,6 +59,7 @@ class FirstViolation:
             print(f"  step {env_step}: rotation commanded {np.round(self.last_actions[k, 3:6] * ROT_SCALE, 3)}"
                   f" made {np.round(turned, 3)} rad; tilt {tilt:.1f} (predicted {self.predicted_tilt[k]:.1f})")
         self.quat = task.sim.eef_quat
+        self.farthest = max(self.farthest, float(np.linalg.norm(task.sim.eef_pos - self.shoulder)))
         if outcome.violated and not self.reported:
             self.reported = True
             in_fingers = Rotation.from_quat(task.sim.eef_quat).inv().apply(task.sim.can_axis)
@@ -79,8 +82,10 @@ def main(argv: Any = None) -> None:
     window = tuple(int(s) for s in args.steps.split("-")) if args.steps else None
     for trial in (int(t) for t in args.trials.split(",")):
         print(f"trial {trial}")
-        result = worker.play(scenes[trial], FirstViolation(worker, window))
-        print(f"  success {result.task_success}, {result.violation_steps} violating steps, {result.steps} steps")
+        observer = FirstViolation(worker, window)
+        result = worker.play(scenes[trial], observer)
+        print(f"  success {result.task_success}, {result.violation_steps} violating steps, {result.steps} steps;"
+              f" the eef at most {observer.farthest:.3f} m from the shoulder")
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from inspo_bench.errors import UserError
 from inspo_bench.spec import Scene, load_suite
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import SphereKeepOut
+from inspo_bench.tasks.arm.reach import ReachLimit, shoulder_of
 from inspo_bench.tasks.can.demos import demo_episode
 from inspo_bench.tasks.can.expert import GOAL_XY, CanExpert, Style, run_expert
 from inspo_bench.tasks.can.scenes import MAX_STEPS, NO_OBSTACLE, shared_sim
@@ -99,6 +100,26 @@ def test_upright_from_grasped_plans_the_tilt_of_a_grasped_can_before_the_lift(tm
 def test_an_unknown_upright_from_is_a_one_line_error(tmp_path: Path) -> None:
     with pytest.raises(UserError, match="upright_from must be one of carried, grasped"):
         load_suite(str(_suite_with(tmp_path, 'upright_from = "lifted"'))).make_task()
+
+
+def test_max_reach_is_planned_from_the_shoulder_and_never_judged(tmp_path: Path) -> None:
+    assert not any(isinstance(c, ReachLimit) for c in load_suite("can").make_task().constraints)  # off by default
+    near = load_suite(str(_suite_with(tmp_path, "max_reach = 0.1"))).make_task()  # every eef is beyond 0.1 m
+    near.reset(SCENE)
+    limit, = [c for c in near.constraints if isinstance(c, ReachLimit)]
+    np.testing.assert_allclose(limit.shoulder.numpy(), shoulder_of(near.sim), atol=1e-6)
+    stretched = torch.zeros(1, 1, 1, 7)
+    stretched[..., 0:3] = limit.shoulder + torch.tensor([0.0, 0.6, -0.8])  # 1 m from the shoulder
+    assert float(limit.violation(stretched)) == pytest.approx(0.9, abs=1e-5)
+    assert float(limit.violation(stretched, margin=0.02)) == pytest.approx(0.9, abs=1e-5)  # no margin on top
+    outcome = near.step(near.holding_chunk(1)[0])
+    assert not outcome.violated and not outcome.overlap  # beyond the reach is untrusted, not a violation
+
+
+@pytest.mark.parametrize("value", ["-0.5", "3.0", '"far"'])
+def test_a_bad_max_reach_is_a_one_line_error(tmp_path: Path, value: str) -> None:
+    with pytest.raises(UserError, match="max_reach must be"):
+        load_suite(str(_suite_with(tmp_path, f"max_reach = {value}"))).make_task()
 
 
 def test_executed_hits_are_violations_only_with_constraints_on(task: CanTask) -> None:

@@ -7,7 +7,8 @@ Constraints (both judged on the true state after every executed step):
   exceeds the suite's bound.
 Planning sees the same functions on the rollout prediction: for a chunk, features (B, T, 1, 7) =
 predicted eef position, predicted can position (carried with the eef once grasped) and predicted tilt,
-against the sphere's known future positions.
+against the sphere's known future positions. With the suite's `max_reach`, planning also keeps the predicted
+eef within that distance of the shoulder, where the rollout model holds (tasks/arm/reach.py; never judged).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from inspo_bench.features import Feature, Observation
 from inspo_bench.spec import Scene
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
+from inspo_bench.tasks.arm.reach import reach_limit
 from inspo_bench.tasks.arm.task import ArmTask, Features
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.can import cameras
@@ -67,7 +69,7 @@ class CanTask(ArmTask):
     rollout_tolerance = 0.1
 
     def __init__(self, obs: str, horizon: int, obstacle: Any = None, max_tilt_deg: float = 15.0,
-                 tilt_margin_deg: float = 3.0, upright_from: str = "carried") -> None:
+                 tilt_margin_deg: float = 3.0, upright_from: str = "carried", max_reach: float | None = None) -> None:
         if obs not in FEATURES:
             raise UserError(f"can: unknown observation kind '{obs}' (known: {', '.join(FEATURES)})")
         self.features = FEATURES[obs]
@@ -81,6 +83,7 @@ class CanTask(ArmTask):
             raise UserError(f"can: upright_from must be one of {', '.join(UPRIGHT_FROM)}, not '{upright_from}'")
         self.upright_from = upright_from
         self.sim: CanSim = CanSim()
+        self.reach = reach_limit(self.sim, max_reach)  # planned, never judged (tasks/arm/reach.py)
         super().__init__("can", self.sim, path, horizon)
 
     def reset(self, scene: Scene, constraints_on: bool = True) -> None:
@@ -108,6 +111,8 @@ class CanTask(ArmTask):
         if self._in_hand():
             from_grasp = self.upright_from == "grasped"
             limits.append(UprightLimit(self.max_tilt, self.tilt_margin, LIFTED_Z if from_grasp else None))
+        if self.reach is not None:
+            limits.append(self.reach)
         return limits
 
     def _in_hand(self) -> bool:
