@@ -85,7 +85,9 @@ def main(argv: Any = None) -> None:
         observer = FirstViolation(worker, window)
         result = worker.play(scenes[trial], observer)
         print(f"  success {result.task_success}, {result.violation_steps} violating steps, {result.steps} steps;"
-              f" the eef at most {observer.farthest:.3f} m from the shoulder")
+              f" the eef at most {observer.farthest:.3f} m from the shoulder; at the end the eef"
+              f" {np.linalg.norm(worker.task.sim.eef_pos - observer.shoulder):.3f} m out, the can at"
+              f" {np.round(worker.task.sim.can_pos, 3)}, grasped {worker.task.sim.grasped()}")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 The same function scores planned rollouts (hinge penalties, with a safety margin) and decides whether
 an executed true state violated the constraint (margin 0), so planner and judge never disagree on shape.
+A task may also plan a limit that it never judges, where its rollout model stops holding (tasks/arm/reach.py).
 """
 
 from __future__ import annotations

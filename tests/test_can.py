@@ -104,21 +104,39 @@ def test_an_unknown_upright_from_is_a_one_line_error(tmp_path: Path) -> None:
 
 def test_max_reach_is_planned_from_the_shoulder_and_never_judged(tmp_path: Path) -> None:
     assert not any(isinstance(c, ReachLimit) for c in load_suite("can").make_task().constraints)  # off by default
-    near = load_suite(str(_suite_with(tmp_path, "max_reach = 0.1"))).make_task()  # every eef is beyond 0.1 m
-    near.reset(SCENE)
-    limit, = [c for c in near.constraints if isinstance(c, ReachLimit)]
-    np.testing.assert_allclose(limit.shoulder.numpy(), shoulder_of(near.sim), atol=1e-6)
+    task = load_suite(str(_suite_with(tmp_path, "max_reach = 0.88"))).make_task()
+    task.reset(SCENE)
+    limit, = [c for c in task.constraints if isinstance(c, ReachLimit)]
+    np.testing.assert_allclose(limit.shoulder.numpy(), shoulder_of(task.sim), atol=1e-6)
+    assert limit.max_reach == 0.88  # the arm starts well inside it
     stretched = torch.zeros(1, 1, 1, 7)
     stretched[..., 0:3] = limit.shoulder + torch.tensor([0.0, 0.6, -0.8])  # 1 m from the shoulder
-    assert float(limit.violation(stretched)) == pytest.approx(0.9, abs=1e-5)
-    assert float(limit.violation(stretched, margin=0.02)) == pytest.approx(0.9, abs=1e-5)  # no margin on top
-    outcome = near.step(near.holding_chunk(1)[0])
+    assert float(limit.violation(stretched)) == pytest.approx(0.12, abs=1e-5)
+    assert float(limit.violation(stretched, margin=0.02)) == pytest.approx(0.12, abs=1e-5)  # no margin on top
+
+
+def test_an_arm_beyond_its_reach_may_hold_or_come_back_but_not_go_farther(tmp_path: Path) -> None:
+    """Past the limit (the arm went where the model did not foresee), holding still must stay feasible, or
+    every particle would be infeasible and the other constraints could no longer tell plans apart."""
+    task = load_suite(str(_suite_with(tmp_path, "max_reach = 0.1"))).make_task()  # every eef is beyond 0.1 m
+    task.reset(SCENE)
+    for _ in range(3):
+        outcome = task.step(np.array([0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0]))  # moving, so the eef coasts on
     assert not outcome.violated and not outcome.overlap  # beyond the reach is untrusted, not a violation
+    limit, = [c for c in task.constraints if isinstance(c, ReachLimit)]
+    here = float(limit.distance(torch.as_tensor(task.sim.eef_pos, dtype=torch.float32)))
+    assert here < limit.max_reach < here + 0.05
+    predict = task.predictor()
+    hold = torch.as_tensor(task.holding_chunk(task.horizon), dtype=torch.float32)[None]
+    assert float(limit.violation(predict(hold)).max()) <= 0.0
+    inward, outward = hold.clone(), hold.clone()
+    inward[..., 0], outward[..., 0] = -1.0, 1.0  # the shoulder is behind the eef along x (towards -x)
+    assert float(limit.violation(predict(inward)).max()) <= 0.0 < float(limit.violation(predict(outward)).max())
 
 
-@pytest.mark.parametrize("value", ["-0.5", "3.0", '"far"'])
+@pytest.mark.parametrize("value", ["-0.5", "3.0", '"far"', "true"])
 def test_a_bad_max_reach_is_a_one_line_error(tmp_path: Path, value: str) -> None:
-    with pytest.raises(UserError, match="max_reach must be"):
+    with pytest.raises(UserError, match="can: max_reach must be"):
         load_suite(str(_suite_with(tmp_path, f"max_reach = {value}"))).make_task()
 
 

@@ -8,7 +8,8 @@ far from the shoulder is no violation, only a place where the plan cannot be tru
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -17,6 +18,7 @@ from inspo_bench.errors import UserError
 from inspo_bench.tasks.arm.sim import ArmSim
 
 SHOULDER = "robot0_link2"  # the Panda's second joint: its distance to the eef measures the arm's stretch
+ROUNDING = 1e-3  # m: what a limit set to a predicted distance adds, so that float32 rounding never breaks it
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,27 @@ class ReachLimit:
 
     def violation(self, features: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         del margin  # the suite's reach is already where the model stops holding; no extra margin on top
-        return torch.linalg.vector_norm(features[..., 0:3] - self.shoulder.to(features), dim=-1) - self.max_reach
+        return self.distance(features[..., 0:3]) - self.max_reach
+
+    def distance(self, points: torch.Tensor) -> torch.Tensor:
+        return torch.linalg.vector_norm(points - self.shoulder.to(points), dim=-1)
+
+    def allowing(self, path: torch.Tensor) -> ReachLimit:
+        """This limit, widened to take in `path` (T, 3): where the arm already goes if it holds still, so that
+        an arm out beyond the reach (a step the model did not foresee) can still plan a feasible chunk and the
+        other constraints still tell its plans apart; it may come back in but go no farther."""
+        farthest = float(self.distance(path).max()) + ROUNDING
+        return self if farthest <= self.max_reach else replace(self, max_reach=farthest)
+
+
+def parse_reach(value: object) -> float | None:
+    """The suite's `max_reach` option: metres from the shoulder, or absent (None) for no limit."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) \
+            or not 0.0 < value < 2.0:
+        raise UserError(f"max_reach must be a number of metres between 0 and 2 from the shoulder, not {value!r}")
+    return float(value)
 
 
 def shoulder_of(sim: ArmSim) -> np.ndarray:
@@ -36,14 +58,5 @@ def shoulder_of(sim: ArmSim) -> np.ndarray:
     return sim.body_pos(sim.env.sim.model.body_name2id(SHOULDER))
 
 
-def reach_limit(sim: ArmSim, max_reach: float | None) -> ReachLimit | None:
-    """The suite's `max_reach` option (metres, or absent for no limit) as a limit for `sim`'s arm."""
-    if max_reach is None:
-        return None
-    try:
-        reach = float(max_reach)
-    except (TypeError, ValueError):
-        raise UserError(f"max_reach must be a number of metres, not {max_reach!r}") from None
-    if not 0.0 < reach < 2.0:
-        raise UserError(f"max_reach must be between 0 and 2 m from the shoulder, not {reach}")
-    return ReachLimit(torch.as_tensor(shoulder_of(sim), dtype=torch.float32), reach)
+def reach_limit(sim: ArmSim, max_reach: float) -> ReachLimit:
+    return ReachLimit(torch.as_tensor(shoulder_of(sim), dtype=torch.float32), max_reach)

@@ -25,7 +25,7 @@ from inspo_bench.features import Feature, Observation
 from inspo_bench.spec import Scene
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
-from inspo_bench.tasks.arm.reach import reach_limit
+from inspo_bench.tasks.arm.reach import ReachLimit, parse_reach, reach_limit
 from inspo_bench.tasks.arm.task import ArmTask, Features
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.can import cameras
@@ -82,8 +82,12 @@ class CanTask(ArmTask):
         if upright_from not in UPRIGHT_FROM:
             raise UserError(f"can: upright_from must be one of {', '.join(UPRIGHT_FROM)}, not '{upright_from}'")
         self.upright_from = upright_from
+        try:
+            reach = parse_reach(max_reach)
+        except UserError as exc:
+            raise UserError(f"can: {exc}") from None
         self.sim: CanSim = CanSim()
-        self.reach = reach_limit(self.sim, max_reach)  # planned, never judged (tasks/arm/reach.py)
+        self.reach = None if reach is None else reach_limit(self.sim, reach)  # planned, never judged
         super().__init__("can", self.sim, path, horizon)
 
     def reset(self, scene: Scene, constraints_on: bool = True) -> None:
@@ -112,8 +116,13 @@ class CanTask(ArmTask):
             from_grasp = self.upright_from == "grasped"
             limits.append(UprightLimit(self.max_tilt, self.tilt_margin, LIFTED_Z if from_grasp else None))
         if self.reach is not None:
-            limits.append(self.reach)
+            limits.append(self._reach_now(self.reach))
         return limits
+
+    def _reach_now(self, reach: ReachLimit) -> ReachLimit:
+        """The reach limit for this call: no tighter than where the eef coasts to if the arm holds still."""
+        coasting = self.pos_model(torch.as_tensor(self.last_pos, dtype=torch.float32), torch.zeros(self.horizon, 3))
+        return reach.allowing(torch.as_tensor(self.sim.eef_pos, dtype=torch.float32) + coasting)
 
     def _in_hand(self) -> bool:
         """Whether planning carries the can with the eef and sees the upright limit (`upright_from`)."""
