@@ -8,7 +8,7 @@
 Plays each trial as `run` does (the suite's steering defaults, one torch thread) and prints, at every step
 where the gripper is commanded closed after being open (a grasp attempt), where the eef is relative to the
 block's centre (cm); then whether the block ever rose above the success height's start (0.87 m, centre),
-its highest centre, and how far it had turned about z by the end. A failure whose block never left the
+its highest centre, and how far its heading had turned about z by the end. A failure whose block never left the
 table is a missed grasp, not a lift that was not held.
 """
 
@@ -52,9 +52,8 @@ class GraspLog:
 
 
 def _turn_deg(start: float, end: float) -> float:
-    """The block's turn about z, folded to its 90-degree symmetry."""
-    turn = np.degrees(end - start) % 90.0
-    return float(min(turn, 90.0 - turn))
+    """The block's turn about z (degrees, -180 to 180) as its heading reads."""
+    return float((np.degrees(end - start) + 180.0) % 360.0 - 180.0)
 
 
 def main(argv: Any = None) -> None:
@@ -79,8 +78,8 @@ def main(argv: Any = None) -> None:
             print(f"  closes at step {step}: eef - block centre (cm) x {offset[0]:+.1f}, y {offset[1]:+.1f},"
                   f" z {offset[2]:+.1f}")
         left = "left the table" if log.highest > LIFTED_Z else "never left the table"
-        print(f"  the block {left} (highest centre {log.highest:.3f} m); turned "
-              f"{_turn_deg(log.start_yaw, worker.task.sim.cube_yaw):.0f} deg about z by the end")
+        print(f"  the block {left} (highest centre {log.highest:.3f} m); its heading turned "
+              f"{_turn_deg(log.start_yaw, worker.task.sim.cube_yaw):+.0f} deg about z by the end")
 
 
 if __name__ == "__main__":
