@@ -121,8 +121,9 @@ class CanTask(ArmTask):
 
     def _reach_now(self, reach: ReachLimit) -> ReachLimit:
         """The reach limit for this call: no tighter than where the eef coasts to if the arm holds still."""
-        coasting = self.pos_model(torch.as_tensor(self.last_pos, dtype=torch.float32), torch.zeros(self.horizon, 3))
-        return reach.allowing(torch.as_tensor(self.sim.eef_pos, dtype=torch.float32) + coasting)
+        held = torch.as_tensor(self.holding_chunk(self.horizon), dtype=torch.float32)
+        eef_path, _ = self._paths(self.pos_model, self.rot_model)(held)
+        return reach.allowing(eef_path)
 
     def _in_hand(self) -> bool:
         """Whether planning carries the can with the eef and sees the upright limit (`upright_from`)."""
