@@ -43,13 +43,14 @@ class ReachLimit:
         return self if farthest <= self.max_reach else replace(self, max_reach=farthest)
 
 
-def parse_reach(value: object) -> float | None:
-    """The suite's `max_reach` option: metres from the shoulder, or absent (None) for no limit."""
+def parse_reach(value: object, task: str) -> float | None:
+    """The suite's `max_reach` option: metres from the shoulder, or absent (None) for no limit; errors name `task`."""
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) \
             or not 0.0 < value < 2.0:
-        raise UserError(f"max_reach must be a number of metres between 0 and 2 from the shoulder, not {value!r}")
+        raise UserError(f"{task}: max_reach must be a number of metres between 0 and 2 from the shoulder, "
+                        f"not {value!r}")
     return float(value)
 
 

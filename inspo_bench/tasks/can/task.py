@@ -82,10 +82,7 @@ class CanTask(ArmTask):
         if upright_from not in UPRIGHT_FROM:
             raise UserError(f"can: upright_from must be one of {', '.join(UPRIGHT_FROM)}, not '{upright_from}'")
         self.upright_from = upright_from
-        try:
-            reach = parse_reach(max_reach)
-        except UserError as exc:
-            raise UserError(f"can: {exc}") from None
+        reach = parse_reach(max_reach, "can")
         self.sim: CanSim = CanSim()
         self.reach = None if reach is None else reach_limit(self.sim, reach)  # planned, never judged
         super().__init__("can", self.sim, path, horizon)
