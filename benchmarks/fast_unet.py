@@ -62,12 +62,12 @@ class GemmRecorder(TorchDispatchMode):
 
 
 def build(unet: Any, norm: type[fast.GroupNormMish], options: dict[str, Any]) -> Any:
-    saved = fast.GroupNormMish
-    fast.GroupNormMish = norm  # Block builds its norm from the module's name
-    try:
-        return torch.compile(fast.FastUnet(unet), dynamic=False, options=options)
-    finally:
-        fast.GroupNormMish = saved
+    """The fast U-Net with every fused norm run as `norm` (a subclass with its own forward, same buffers)."""
+    net = fast.FastUnet(unet)
+    for module in net.modules():
+        if isinstance(module, fast.GroupNormMish):
+            module.__class__ = norm
+    return torch.compile(net, dynamic=False, options=options)
 
 
 def passes(net: Any, x: torch.Tensor, t: torch.Tensor, c: torch.Tensor) -> dict[str, Callable[[], Any]]:
