@@ -1,6 +1,6 @@
 """Where the --fast U-Net's batch-32 pass goes, and the variants measured against it, in one process.
 
-    python benchmarks/fast_unet.py [--suite pusht] [--batch 32] [--threads 2] [--rounds 10]
+    python benchmarks/fast_unet.py [--suite pusht] [--batch 32] [--threads 2] [--rounds 10] [--onnx]
 
 Times, interleaved (every variant once per round, so a slow spell hits them all), the forward pass without
 gradients and the forward + noise-gradient pass of:
@@ -8,6 +8,8 @@ gradients and the forward + noise-gradient pass of:
 - `python wrapper`: the same graph with inductor's default Python wrapper;
 - `per-channel GroupNorm`: group statistics as per-(batch, channel) sums over the length, then over each
   group's channels (a layout inductor vectorizes along the channels), C++ wrapper;
+with `--onnx`, the eager U-Net's forward pass exported to ONNX and run by ONNX Runtime (forward only: it has
+no noise gradient; needs `pip install onnxruntime onnx==1.17.0`, neither a dependency of the project);
 then the pass's GEMMs alone (their shapes recorded from one eager pass, replayed back to back), which bound
 what any element-wise work could give back. Prints medians, GFLOP/s and the fraction of the dense fp32 GEMM
 peak measured in the same process.
@@ -82,6 +84,22 @@ def passes(net: Any, x: torch.Tensor, t: torch.Tensor, c: torch.Tensor) -> dict[
     return {"forward": forward, "forward+backward": forward_backward}
 
 
+def onnx_forward(unet: Any, x: torch.Tensor, t: torch.Tensor, c: torch.Tensor, threads: int) -> Callable[[], Any]:
+    """The eager U-Net's forward pass as an ONNX Runtime session (static shapes, every graph optimization)."""
+    import io
+
+    import onnxruntime
+
+    buffer = io.BytesIO()
+    torch.onnx.export(unet, (x, t, c), buffer, dynamo=False, input_names=["x", "t", "c"])
+    options = onnxruntime.SessionOptions()
+    options.intra_op_num_threads, options.inter_op_num_threads = threads, 1
+    options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
+    session = onnxruntime.InferenceSession(buffer.getvalue(), options, providers=["CPUExecutionProvider"])
+    feeds = {"x": x.numpy(), "t": t.numpy(), "c": c.numpy()}
+    return lambda: torch.from_numpy(session.run(None, feeds)[0])
+
+
 def median_ms(fn: Callable[[], Any], calls: int) -> float:
     times = []
     for _ in range(calls):
@@ -97,6 +115,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=32)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=10)
+    parser.add_argument("--onnx", action="store_true", help="also ONNX Runtime's forward pass")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     policy = drifting(load_suite(args.suite))
@@ -111,6 +130,12 @@ def main() -> None:
     eager = passes(fast.FastUnet(unet), x, t, c)
     flops = {kind: count_flops(fn)[1] for kind, fn in eager.items()}
     timed = {(name, kind): fn for name, net in variants.items() for kind, fn in passes(net, x, t, c).items()}
+    if args.onnx:
+        timed["onnx runtime", "forward"] = onnx_forward(unet, x, t, c, args.threads)
+        with torch.no_grad():
+            reference = unet(x, t, c)
+        print(f"onnx runtime against the eager U-Net: largest difference "
+              f"{(timed['onnx runtime', 'forward']() - reference).abs().max().item():.1e}")
     for key, fn in timed.items():  # compile (or load from torch's cache) and warm up
         for _ in range(3):
             fn()

@@ -1,14 +1,17 @@
 """Where INSPO's planning time goes: torch.profiler over replayed Push-T planning calls.
 
-    python benchmarks/profile_inspo.py [--np 32] [--threads 2] [--scenes 2] [--steps 12]
+    python benchmarks/profile_inspo.py [--np 32] [--threads 2] [--scenes 2] [--steps 12] [--fast]
 
-Prints the operator table (self CPU time) and the share of the time spent in the policy network,
-the cost (rollout + constraints), the backward pass and everything else.
+Prints, first from a replay without the profiler, the wall-clock milliseconds per planning call spent in the
+policy network's forward calls, the cost (rollout + constraints), the backward pass with the step, and the
+whole call; then the profiler's operator table (self CPU time) and each region's share of the CPU time.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
+from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
@@ -27,13 +30,19 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--scenes", type=int, default=2)
     parser.add_argument("--steps", type=int, default=12)
+    parser.add_argument("--fast", action="store_true", help="the policy's U-Net as --fast compiles it")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     suite_path = str(load_suite("pusht").path)
     episodes = record(suite_path, args.scenes, args.steps)
-    worker = Worker(Recipe(suite_path, "inspo", {"np": args.np}))
-    _label(worker)
-    list(replay(worker, episodes))  # warm-up
+    worker = Worker(Recipe(suite_path, "inspo", {"np": args.np}, fast=args.fast))
+    totals: dict[str, float] = defaultdict(float)
+    _label(worker, totals)
+    list(replay(worker, episodes))  # warm-up (and, with --fast, the compiles)
+    totals.clear()
+    calls = sum(1 for _ in replay(worker, episodes))
+    print("wall ms per planning call: " + ", ".join(f"{name} {1e3 * spent / calls:.2f}"
+                                                    for name, spent in totals.items()))
     with profile(activities=[ProfilerActivity.CPU]) as prof:
         list(replay(worker, episodes))
     events = prof.key_averages()
@@ -44,17 +53,22 @@ def main() -> None:
         print(f"{name:>18}: {100 * spent / total:5.1f}% of CPU time")
 
 
-def _label(worker: Worker) -> None:
-    """Wrap the network call, the cost and the backward pass (all of it) in named profiler ranges."""
-    worker.policy.sample = _labelled("network forward", worker.policy.sample)
-    inspo_module.chunk_cost = _labelled("cost", inspo_module.chunk_cost)
-    worker.steerer.descend = _labelled("autograd backward", worker.steerer.descend)
+def _label(worker: Worker, totals: dict[str, float]) -> None:
+    """Wrap the network call, the cost, the backward pass (all of it) and the whole planning call in named
+    profiler ranges that also add up their wall-clock seconds in `totals`."""
+    worker.policy.sample = _labelled("network forward", worker.policy.sample, totals)
+    inspo_module.chunk_cost = _labelled("cost", inspo_module.chunk_cost, totals)
+    worker.steerer.descend = _labelled("autograd backward", worker.steerer.descend, totals)
+    worker.steerer.plan = _labelled("planning call", worker.steerer.plan, totals)
 
 
-def _labelled(name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+def _labelled(name: str, fn: Callable[..., Any], totals: dict[str, float]) -> Callable[..., Any]:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
         with record_function(name):
-            return fn(*args, **kwargs)
+            result = fn(*args, **kwargs)
+        totals[name] += time.perf_counter() - start
+        return result
 
     return wrapper
 
