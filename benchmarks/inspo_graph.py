@@ -14,7 +14,6 @@ on (a shipped version would pass it as tensors). Prints medians per call and the
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -22,33 +21,27 @@ from typing import Any
 
 import torch
 
-from inspo_bench.bench import record
+from inspo_bench.bench import bound_calls, record
 from inspo_bench.policies.fast import accelerate
 from inspo_bench.spec import load_suite
-from inspo_bench.steer.cost import chunk_cost, noise_regularizer
 from inspo_bench.worker import Recipe, Worker
 
 
 def contexts(worker: Worker, suite_path: str, scenes: int, steps: int) -> list[Any]:
     """The recorded calls, bound to the worker's policy; each call's observation encoded up front."""
-    bound = []
-    for episode in record(suite_path, scenes, steps):
-        generator = torch.Generator().manual_seed(episode.scene.seed)
-        for ctx in episode.contexts:
-            call = dataclasses.replace(ctx, policy=worker.policy, generator=generator, device=worker.device)
-            call.cond  # noqa: B018 (a cached property: encoded outside every timed region)
-            bound.append(call)
+    bound = [call for episode in record(suite_path, scenes, steps) for call in bound_calls(worker, episode)]
+    for call in bound:
+        call.cond  # noqa: B018 (a cached property: encoded outside every timed region)
     return bound
 
 
 def one_graph(worker: Worker) -> tuple[Callable[..., Any], Callable[..., Any]]:
-    """(value and gradient, forward) of J as compiled functions of (x, ctx)."""
-    config, policy = worker.steerer.config, worker.policy
+    """(value and gradient, forward) of J as compiled functions of (x, ctx): INSPO's own `evaluate`, summed
+    over the finite particles as its `descend` does."""
+    evaluate = worker.steerer.evaluate
 
     def objective(x: torch.Tensor, ctx: Any) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
-        actions = policy.sample(ctx.cond, x)
-        cost = chunk_cost(ctx, actions, config.lambda_c)
-        total = cost.constraint + config.lambda_reg * noise_regularizer(x)
+        actions, cost, total = evaluate(ctx, x)
         return total.where(torch.isfinite(total), 0.0).sum(), (actions, cost.exec_violation)
 
     joint = torch.compile(torch.func.grad_and_value(objective, has_aux=True), dynamic=False)
@@ -84,15 +77,12 @@ def main() -> None:
     accelerate(graph.policy, compile_net=False)
     joint, forward = one_graph(graph)
 
-    def joint_iteration(x: torch.Tensor, ctx: Any) -> Any:
-        return joint(x, ctx)
-
     def joint_forward(x: torch.Tensor, ctx: Any) -> Any:
         with torch.no_grad():
             return forward(x, ctx)
 
     methods = {name: (fast, fn) for name, fn in shipped_passes(fast).items()}
-    methods |= {"one graph: value + gradient": (graph, joint_iteration), "one graph: forward": (graph, joint_forward)}
+    methods |= {"one graph: value + gradient": (graph, joint), "one graph: forward": (graph, joint_forward)}
     calls = {worker: contexts(worker, suite_path, args.scenes, args.steps) for worker in (fast, graph)}
     x = torch.randn(32, *fast.policy.noise_shape, generator=torch.Generator().manual_seed(0))
     start = time.perf_counter()
@@ -100,7 +90,7 @@ def main() -> None:
         for ctx in calls[worker]:
             fn(x, ctx)
     print(f"compiled and warmed up in {time.perf_counter() - start:.0f} s")
-    reference = shipped_passes(fast)["--fast: evaluate + descend"](x, calls[fast][0])[0]
+    reference = methods["--fast: evaluate + descend"][1](x, calls[fast][0])[0]
     print(f"one graph's step against --fast's: largest difference "
           f"{(x - fast.steerer.config.eta * joint(x, calls[graph][0])[0] - reference).abs().max().item():.1e}")
     samples: dict[str, list[float]] = {name: [] for name in methods}

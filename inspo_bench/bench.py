@@ -174,13 +174,19 @@ def record(suite_name: str, n_scenes: int, steps: int) -> list[RecordedEpisode]:
     return episodes
 
 
+def bound_calls(worker: Worker, episode: RecordedEpisode) -> Iterator[PlanContext]:
+    """The episode's recorded contexts as planning calls of this worker's policy and device, drawing their
+    noise from one stream seeded by the scene, as the runner does."""
+    generator = torch.Generator().manual_seed(episode.scene.seed)
+    for ctx in episode.contexts:
+        yield dataclasses.replace(ctx, policy=worker.policy, generator=generator, device=worker.device)
+
+
 def replay(worker: Worker, episodes: list[RecordedEpisode]) -> Iterator[tuple[float, Plan]]:
     """(seconds, plan) for every recorded context, episode by episode, as the runner would call it."""
     for episode in episodes:
         worker.steerer.reset()
-        generator = torch.Generator().manual_seed(episode.scene.seed)
-        for ctx in episode.contexts:
-            call = dataclasses.replace(ctx, policy=worker.policy, generator=generator, device=worker.device)
+        for call in bound_calls(worker, episode):
             tic = time.perf_counter()
             plan = worker.steerer.plan(call)
             yield time.perf_counter() - tic, plan
