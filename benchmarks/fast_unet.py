@@ -1,6 +1,7 @@
 """Where the --fast U-Net's batch-32 pass goes, and the variants measured against it, in one process.
 
     python benchmarks/fast_unet.py [--suite pusht] [--batch 32] [--threads 2] [--rounds 10] [--onnx]
+                                   [--inductor-variants] [--gemm-libraries]
 
 Times, interleaved (every variant once per round, so a slow spell hits them all), the forward pass without
 gradients and the forward + noise-gradient pass of:
@@ -10,9 +11,12 @@ gradients and the forward + noise-gradient pass of:
   group's channels (a layout inductor vectorizes along the channels), C++ wrapper;
 with `--onnx`, the eager U-Net's forward pass exported to ONNX and run by ONNX Runtime (forward only: it has
 no noise gradient; needs `pip install onnxruntime onnx==1.17.0`, neither a dependency of the project);
+with `--inductor-variants`, inductor's C++ GEMM template (max-autotune) for both passes and weight freezing for
+the forward;
 then the pass's GEMMs alone (their shapes recorded from one eager pass, replayed back to back), which bound
 what any element-wise work could give back. Prints medians, GFLOP/s and the fraction of the dense fp32 GEMM
-peak measured in the same process.
+peak measured in the same process; with `--gemm-libraries`, then each of the forward's GEMM shapes through
+torch's BLAS (MKL) and through oneDNN.
 """
 
 from __future__ import annotations
@@ -116,6 +120,8 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=10)
     parser.add_argument("--onnx", action="store_true", help="also ONNX Runtime's forward pass")
+    parser.add_argument("--inductor-variants", action="store_true", help="also max-autotune and weight freezing")
+    parser.add_argument("--gemm-libraries", action="store_true", help="also the forward's GEMMs: MKL against oneDNN")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     policy = drifting(load_suite(args.suite))
@@ -130,6 +136,12 @@ def main() -> None:
     eager = passes(fast.FastUnet(unet), x, t, c)
     flops = {kind: count_flops(fn)[1] for kind, fn in eager.items()}
     timed = {(name, kind): fn for name, net in variants.items() for kind, fn in passes(net, x, t, c).items()}
+    if args.inductor_variants:
+        autotuned = build(unet, fast.GroupNormMish, {**fast.COMPILE_OPTIONS, "max_autotune": True,
+                                                     "max_autotune_gemm_backends": "CPP,ATEN"})
+        timed |= {("max-autotune C++ GEMMs", kind): fn for kind, fn in passes(autotuned, x, t, c).items()}
+        frozen = build(unet, fast.GroupNormMish, {**fast.COMPILE_OPTIONS, "freezing": True})
+        timed["weight freezing", "forward"] = passes(frozen, x, t, c)["forward"]
     if args.onnx:
         timed["onnx runtime", "forward"] = onnx_forward(unet, x, t, c, args.threads)
         with torch.no_grad():
@@ -163,6 +175,27 @@ def main() -> None:
         ms = statistics.median(values)
         rate = flops[kind] / ms / 1e6
         print(f"{name:24s} {kind:18s} {ms:10.2f} {rate:8.1f} {rate / peak:8.2f}")
+    if args.gemm_libraries:
+        compare_libraries(gemms["forward"])
+
+
+def compare_libraries(calls: list[tuple[Any, list[Any]]]) -> None:
+    """Each distinct GEMM shape of the pass through torch.mm (MKL) and oneDNN's linear, medians of 50."""
+    shapes: dict[tuple[tuple[int, ...], tuple[int, ...]], int] = {}
+    for func, args in calls:
+        a, w = args[1:3] if func is torch.ops.aten.addmm.default else args[:2]
+        shapes[tuple(a.shape), tuple(w.shape)] = shapes.get((tuple(a.shape), tuple(w.shape)), 0) + 1
+    totals = {"MKL": 0.0, "oneDNN": 0.0}
+    print(f"\n{'A':>12s} {'B':>12s} {'count':>5s} {'MKL us':>8s} {'oneDNN us':>9s}")
+    for (a_shape, w_shape), count in shapes.items():
+        a, w = torch.randn(a_shape), torch.randn(w_shape)
+        dense_a, dense_w = a.to_mkldnn(), w.t().contiguous().to_mkldnn()
+        mkl = 1e3 * median_ms(lambda a=a, w=w: torch.mm(a, w), 50)
+        onednn = 1e3 * median_ms(lambda a=dense_a, w=dense_w: torch._C._nn.mkldnn_linear(a, w, None), 50)
+        totals["MKL"] += count * mkl
+        totals["oneDNN"] += count * onednn
+        print(f"{a_shape!s:>12s} {w_shape!s:>12s} {count:5d} {mkl:8.1f} {onednn:9.1f}")
+    print("the forward's GEMMs: " + ", ".join(f"{name} {us / 1e3:.2f} ms" for name, us in totals.items()))
 
 
 if __name__ == "__main__":

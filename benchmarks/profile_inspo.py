@@ -2,9 +2,11 @@
 
     python benchmarks/profile_inspo.py [--np 32] [--threads 2] [--scenes 2] [--steps 12] [--fast]
 
-Prints, first from a replay without the profiler, the wall-clock milliseconds per planning call spent in the
-policy network's forward calls, the cost (rollout + constraints), the backward pass with the step, and the
-whole call; then the profiler's operator table (self CPU time) and each region's share of the CPU time.
+Prints, first from a replay without the profiler, the wall-clock milliseconds per planning call spent in each
+region and in the whole call; then the profiler's operator table (self CPU time) and each region's share of
+the CPU time. Eager, the regions are the policy network's forward calls, the cost (rollout + constraints), the
+backward pass and the step; with `--fast`, INSPO's two compiled graphs (steer/passes.py: the joint graph of
+value, chunks and noise gradient, and the check graph without gradients) and the step.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from torch.profiler import ProfilerActivity, profile, record_function
 import inspo_bench.steer.inspo as inspo_module
 from inspo_bench.bench import record, replay
 from inspo_bench.spec import load_suite
+from inspo_bench.steer.passes import EagerPasses
 from inspo_bench.worker import Recipe, Worker
 
 
@@ -48,18 +51,25 @@ def main() -> None:
     events = prof.key_averages()
     print(events.table(sort_by="self_cpu_time_total", row_limit=20))
     total = sum(e.self_cpu_time_total for e in events)
-    for name in ("network forward", "cost", "autograd backward"):
+    for name in [n for n in totals if n != "planning call"]:
         spent = sum(e.cpu_time_total for e in events if e.key == name)
         print(f"{name:>18}: {100 * spent / total:5.1f}% of CPU time")
 
 
 def _label(worker: Worker, totals: dict[str, float]) -> None:
-    """Wrap the network call, the cost, the backward pass (all of it) and the whole planning call in named
-    profiler ranges that also add up their wall-clock seconds in `totals`."""
-    worker.policy.sample = _labelled("network forward", worker.policy.sample, totals)
-    inspo_module.chunk_cost = _labelled("cost", inspo_module.chunk_cost, totals)
-    worker.steerer.descend = _labelled("autograd backward", worker.steerer.descend, totals)
-    worker.steerer.plan = _labelled("planning call", worker.steerer.plan, totals)
+    """Wrap each region and the whole planning call in named profiler ranges that also add up their
+    wall-clock seconds in `totals`."""
+    steerer = worker.steerer
+    passes = steerer.passes
+    if isinstance(passes, EagerPasses):
+        worker.policy.sample = _labelled("network forward", worker.policy.sample, totals)
+        inspo_module.chunk_cost = _labelled("cost", inspo_module.chunk_cost, totals)
+        passes.noise_gradient = _labelled("autograd backward", passes.noise_gradient, totals)
+    else:
+        passes.joint = _labelled("joint graph", passes.joint, totals)
+        passes.value = _labelled("check graph", passes.value, totals)
+    steerer.step = _labelled("step", steerer.step, totals)
+    steerer.plan = _labelled("planning call", steerer.plan, totals)
 
 
 def _labelled(name: str, fn: Callable[..., Any], totals: dict[str, float]) -> Callable[..., Any]:

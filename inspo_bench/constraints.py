@@ -8,7 +8,7 @@ A task may also plan a limit that it never judges, where its rollout model stops
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import torch
@@ -25,6 +25,10 @@ class Constraint(Protocol):
 
 
 class Region(Protocol):
+    def box(self) -> torch.Tensor:
+        """(cx, cy, hx, hy, r): the region as a rounded box (`rounded_box_distance`)."""
+        ...
+
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
         """Signed distance from points (..., 2) to the region's boundary, negative inside."""
         ...
@@ -32,14 +36,26 @@ class Region(Protocol):
     def to_dict(self) -> dict[str, Any]: ...
 
 
+def rounded_box_distance(points: torch.Tensor, box: torch.Tensor) -> torch.Tensor:
+    """Signed distance from points (..., 2) to a box rounded by a radius, box = (cx, cy, hx, hy, r): with
+    zero half extents a circle, with zero radius an axis-aligned rectangle (the same numbers as each's own
+    formula). One formula for both kinds, on a tensor, so a compiled planner sees every scene's regions as
+    inputs of one graph rather than constants of a graph per scene."""
+    box = box.to(points)
+    q = (points - box[:2]).abs() - box[2:4]
+    return torch.linalg.vector_norm(q.clamp(min=0.0), dim=-1) + q.max(-1).values.clamp(max=0.0) - box[4]
+
+
 @dataclass(frozen=True)
 class Circle:
     center: tuple[float, float]
     radius: float
 
+    def box(self) -> torch.Tensor:
+        return torch.tensor([*self.center, 0.0, 0.0, self.radius])
+
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
-        centre = torch.as_tensor(self.center, dtype=points.dtype, device=points.device)
-        return torch.linalg.vector_norm(points - centre, dim=-1) - self.radius
+        return rounded_box_distance(points, self.box())
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": "circle", "center": list(self.center), "radius": self.radius}
@@ -52,11 +68,11 @@ class Rect:
     center: tuple[float, float]
     half: tuple[float, float]
 
+    def box(self) -> torch.Tensor:
+        return torch.tensor([*self.center, *self.half, 0.0])
+
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
-        centre = torch.as_tensor(self.center, dtype=points.dtype, device=points.device)
-        half = torch.as_tensor(self.half, dtype=points.dtype, device=points.device)
-        q = (points - centre).abs() - half
-        return torch.linalg.vector_norm(q.clamp(min=0.0), dim=-1) + q.max(-1).values.clamp(max=0.0)
+        return rounded_box_distance(points, self.box())
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": "rect", "center": list(self.center), "half": list(self.half)}
@@ -88,10 +104,14 @@ class KeepOut:
 
     region: Region
     clearance: float
+    box: torch.Tensor = field(init=False, repr=False, compare=False)  # the region's geometry, made once
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "box", self.region.box())
 
     def violation(self, points: torch.Tensor, margin: float = 0.0) -> torch.Tensor:
         """> 0 where the disc centred at each point overlaps the region (inflated by margin)."""
-        return self.clearance + margin - self.region.signed_distance(points)
+        return self.clearance + margin - rounded_box_distance(points, self.box)
 
 
 def total_violation(constraints: Sequence[Constraint], points: torch.Tensor, margin: float = 0.0) -> torch.Tensor:

@@ -35,7 +35,7 @@ class Recipe:
     policy: str | None = None
     nominal: bool = False
     nfe: int | None = None  # multi-step policies: sampler steps
-    fast: bool = False  # the policy's U-Net as compiled GEMMs (policies/fast.py): same weights, other rounding
+    fast: bool = False  # compiled U-Net (policies/fast.py) and INSPO graphs (steer/passes.py): other rounding
     device: str = CPU  # where policy, rollout model, cost and steerer compute (device.py); the simulator: CPU
 
 
@@ -79,6 +79,7 @@ class Worker:
             from inspo_bench.policies.fast import accelerate
 
             self.policy = accelerate(self.policy)
+            getattr(self.steerer, "accelerate", lambda: None)()  # a plug-in steerer may have none
         self.device = resolve_device(recipe.device)
         self.policy = place_policy(self.policy, self.device)
         self.task = self.suite.make_task()
@@ -110,9 +111,16 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
         "nominal": worker.recipe.nominal,
         "scene_seed": scene_seed,
         **task_version_entry(worker.suite.task),
-        **({"fast": True} if worker.recipe.fast else {}),  # kernels change rounding: a run of its own
+        **({"fast": fast_identity(worker.steerer)} if worker.recipe.fast else {}),  # kernels change rounding
         **({"device": worker.device.type} if worker.device.type != CPU else {}),  # so does another device
     }
+
+
+def fast_identity(steerer: Any) -> bool | int:
+    """A --fast run's mark in its identity: True where --fast is the compiled U-Net alone, the steerer's
+    `fast_version` where its own compiled code changed what it plans (so older --fast runs are not resumed)."""
+    version = getattr(steerer, "fast_version", 1)
+    return True if version == 1 else version
 
 
 FAST_SUFFIX = " --fast"  # a table or bench row of a method on the fast U-Net

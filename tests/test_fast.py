@@ -58,11 +58,15 @@ def test_a_policy_on_the_gemm_unet_samples_what_the_eager_one_does() -> None:
         accelerate(object())
 
 
-@pytest.mark.slow  # about 2 minutes of inductor compiles
+@pytest.mark.slow  # about 4 minutes of inductor compiles
 def test_a_fast_run_is_a_run_of_its_own_and_the_table_says_so(cli, isolated: Path) -> None:
     common = ("run", "--suite", "smoke", "--steerer", "none", "--scenes", "1")
     assert cli(*common)[0] == 0
     code, text, err = cli(*common, "--fast")
     assert code == 0 and "1 episodes played, 0 already done" in text, err
+    inspo = ("run", "--suite", "smoke", "--steerer", "inspo", "--np", "4", "--scenes", "1", "--fast")
+    code, text, err = cli(*inspo)  # its iterations through the compiled joint and check graphs (passes.py)
+    assert code == 0 and "1 episodes played" in text, err
     code, table, _ = cli("table", "--suite", "smoke", "--format", "markdown")
     assert code == 0 and "Drifting Policy --fast" in table and table.count("Drifting Policy") == 2
+    assert "INSPO --fast" in table

@@ -121,8 +121,8 @@ def bench(
     workers: Annotated[str, typer.Option("--workers", help="Worker counts for the throughput curve.")] = "1,2",
     throughput_scenes: Annotated[int, typer.Option("--throughput-scenes", help="Episodes per throughput point.")]
     = 10,
-    fast: Annotated[bool, typer.Option("--fast", help="Also time every method on the compiled GEMM U-Net "
-                                       "(policies/fast.py), beside its eager row.")] = False,
+    fast: Annotated[bool, typer.Option("--fast", help="Also time every method on the --fast path (the "
+                                       "compiled GEMM U-Net, INSPO's compiled graphs), beside its eager row.")] = False,
     device: DeviceOption = "cpu",
     methods: Annotated[str, typer.Option("--methods", help="Compared methods, a comma list of drifting, diffusion, "
                                          "flow, guided-10, guided-100, best-of-n, projection (default: all); "

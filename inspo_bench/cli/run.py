@@ -114,7 +114,8 @@ def _signature() -> inspect.Signature:
                                                                   "$RAY_ADDRESS; 'auto': the running one; none: "
                                                                   "start a local one).")], None),
         _option("db_url", DbOption, None),
-        _option("fast", Annotated[bool, typer.Option("--fast", help="The policy's U-Net as compiled GEMMs "
+        _option("fast", Annotated[bool, typer.Option("--fast", help="The policy's U-Net as compiled GEMMs, "
+                                                     "INSPO's iterations as compiled graphs "
                                                      "(docs/latency.md): a run of its own.")], False),
         _option("device", DeviceOption, "cpu"),
     ]

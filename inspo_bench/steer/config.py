@@ -59,6 +59,7 @@ class ConfiguredSteerer:
     label: ClassVar[str]  # the table's Method column
     order: ClassVar[int] = 9  # position among the table's rows
     version: ClassVar[int] = 1
+    fast_version: ClassVar[int] = 1  # bump when `accelerate` changes what --fast plans (worker.fast_identity)
     default_policy: ClassVar[str] = "drifting"
     Config: ClassVar[type[SteererConfig]]
     # Parameters added after runs were first stored, each with the value that plans as the steerer did
@@ -72,6 +73,9 @@ class ConfiguredSteerer:
     def params(self) -> dict[str, Any]:
         """Every parameter, defaults included: they identify the run."""
         return self.config.as_dict()
+
+    def accelerate(self) -> None:
+        """--fast: compile what the steerer runs beyond the policy's network (most steerers: nothing)."""
 
     def reset(self) -> None:
         """Forget per-episode state (e.g. a warm-start population)."""

@@ -43,6 +43,7 @@ from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import choice, non_negative, positive_int
+from inspo_bench.steer.passes import CompiledPasses, EagerPasses, finite_sum
 
 FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
 PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
@@ -83,8 +84,19 @@ class InspoSteerer(ConfiguredSteerer):
     label = "INSPO"
     order = 4
     Config = InspoConfig
+    fast_version = 2  # --fast compiles its iteration (passes.py), beyond the U-Net
     introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0, "max_norm": 0.0,
                                             "max_radius": 0.0, "warm_start": "half"}
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        self.passes: EagerPasses | CompiledPasses = EagerPasses(self.evaluate)
+
+    def accelerate(self) -> None:
+        """--fast: each iteration's policy, cost and noise gradient as compiled graphs (passes.py)."""
+        from inspo_bench.policies.fast import COMPILE_OPTIONS
+
+        self.passes = CompiledPasses(self.evaluate, COMPILE_OPTIONS)
 
     def reset(self) -> None:
         self.warm: tuple[torch.Tensor, torch.Tensor] | None = None
@@ -105,7 +117,11 @@ class InspoSteerer(ConfiguredSteerer):
         return actions, cost, cost.constraint + self.config.lambda_reg * noise_regularizer(x)
 
     def descend(self, x: torch.Tensor, total: torch.Tensor) -> tuple[torch.Tensor, int]:
-        """One gradient step on J for all particles at once; returns the new particles and how many were held.
+        """One gradient step on J (evaluated at x in grad mode) for all particles at once (`step`)."""
+        return self.step(x, torch.autograd.grad(finite_sum(total), x)[0])
+
+    def step(self, x: torch.Tensor, grad: torch.Tensor) -> tuple[torch.Tensor, int]:
+        """The particles moved against J's gradient; returns them and how many were held.
 
         The regularizer's gradient is radial and cubic in ||x||: its step is alpha * x with
         alpha = eta * lambda_reg * 4 (r - 1) / dim x, r = ||x||^2 / dim x. Once alpha > 2 (Push-T's
@@ -120,7 +136,6 @@ class InspoSteerer(ConfiguredSteerer):
         bounds: `max_step` > 0 caps a particle's step at max_step * sqrt(dim x); `max_norm` > 0 pulls a
         particle that left the ball of max_norm * sqrt(dim x) back onto it."""
         c = self.config
-        (grad,) = torch.autograd.grad(total.where(torch.isfinite(total), 0.0).sum(), x)
         x = x.detach()
         step = c.eta * torch.nan_to_num(grad, nan=0.0, posinf=0.0, neginf=0.0)
         radius = x[0].numel() ** 0.5  # the Gaussian shell's radius, sqrt(dim x)
@@ -139,14 +154,13 @@ class InspoSteerer(ConfiguredSteerer):
         x, ref = self._initial(ctx)
         nonfinite = held_back = 0
         for iteration in range(1, c.kmax + 1):
-            with torch.set_grad_enabled(iteration < c.kmax):  # the last iteration never steps
-                x.requires_grad_(iteration < c.kmax)
-                actions, cost, total = self.evaluate(ctx, x)
+            current = self.passes(ctx, x, check=iteration >= c.kmin, last=iteration == c.kmax)
+            actions, cost, total = current.actions, current.cost, current.total
             nonfinite = max(nonfinite, int((~cost.finite).sum()))
             feasible = self._violation(cost) <= 0
             if (iteration >= c.kmin and bool(feasible.any())) or iteration == c.kmax:
                 break
-            x, held = self.descend(x, total)
+            x, held = self.step(x, current.gradient())
             held_back += held
         with torch.no_grad():
             chosen = self._select(x, ref, cost, total)

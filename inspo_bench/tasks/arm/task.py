@@ -79,6 +79,7 @@ class ArmTask:
         eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
         object0 = torch.as_tensor(object_pos, dtype=torch.float32)
         tips0 = torch.as_tensor(self.sim.fingertips - self.sim.eef_pos, dtype=torch.float32)  # (2, 3)
+        carried = bool(carried)  # a Python bool: a compiled planner branches on it, not on a numpy one
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
             actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm

@@ -132,7 +132,7 @@ class CanTask(ArmTask):
         eef0 = torch.as_tensor(self.sim.eef_pos, dtype=torch.float32)
         can0 = torch.as_tensor(self.sim.can_pos, dtype=torch.float32)
         axis0 = torch.as_tensor(self.sim.can_axis, dtype=torch.float32)
-        in_hand = self._in_hand()
+        in_hand = bool(self._in_hand())  # a Python bool: a compiled planner branches on it, not on a numpy one
 
         def predict(actions: torch.Tensor) -> torch.Tensor:
             actions = actions.clamp(self.action_low, self.action_high)  # as step() sends them to the arm
