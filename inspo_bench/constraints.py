@@ -26,7 +26,8 @@ class Constraint(Protocol):
 
 class Region(Protocol):
     def box(self) -> torch.Tensor:
-        """(cx, cy, hx, hy, r): the region as a rounded box (`rounded_box_distance`)."""
+        """(cx, cy, hx, hy, r) in float64: the region as a rounded box (`rounded_box_distance`), cast once to
+        the points' dtype as the scene file's numbers would be (projection's QP linearizes in float64)."""
         ...
 
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
@@ -52,7 +53,7 @@ class Circle:
     radius: float
 
     def box(self) -> torch.Tensor:
-        return torch.tensor([*self.center, 0.0, 0.0, self.radius])
+        return torch.tensor([*self.center, 0.0, 0.0, self.radius], dtype=torch.float64)
 
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
         return rounded_box_distance(points, self.box())
@@ -69,7 +70,7 @@ class Rect:
     half: tuple[float, float]
 
     def box(self) -> torch.Tensor:
-        return torch.tensor([*self.center, *self.half, 0.0])
+        return torch.tensor([*self.center, *self.half, 0.0], dtype=torch.float64)
 
     def signed_distance(self, points: torch.Tensor) -> torch.Tensor:
         return rounded_box_distance(points, self.box())

@@ -18,19 +18,21 @@ def test_circle_and_rect_signed_distances() -> None:
     assert torch.allclose(corner, torch.tensor([5.0]))
 
 
-def test_one_rounded_box_formula_is_each_kinds_own_distance_and_gradient() -> None:
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])  # planners in float32, projection's QP in 64
+def test_one_rounded_box_formula_is_each_kinds_own_distance_and_gradient(dtype: torch.dtype) -> None:
     """Circles and rectangles share one formula (so a compiled planner sees one graph): to the last bit it is
-    |p - c| - r for a circle and the box distance for a rectangle, values and gradients."""
-    points = (torch.rand(64, 2, generator=torch.Generator().manual_seed(0)) * 200.0 - 100.0).requires_grad_(True)
-    circle, rect = Circle((3.5, -7.25), 31.0), Rect((-12.0, 20.5), (17.72, 33.1))
-    own_circle = torch.linalg.vector_norm(points - torch.tensor(circle.center), dim=-1) - circle.radius
-    q = (points - torch.tensor(rect.center)).abs() - torch.tensor(rect.half)
+    |p - c| - r for a circle and the box distance for a rectangle, values and gradients, in either dtype."""
+    points = torch.rand(64, 2, generator=torch.Generator().manual_seed(0), dtype=dtype) * 200.0 - 100.0
+    points.requires_grad_(True)
+    circle, rect = Circle((3.5, -7.2501), 31.03), Rect((-12.0, 20.5), (17.72, 33.1))
+    own_circle = torch.linalg.vector_norm(points - torch.tensor(circle.center, dtype=dtype), dim=-1) - circle.radius
+    q = (points - torch.tensor(rect.center, dtype=dtype)).abs() - torch.tensor(rect.half, dtype=dtype)
     own_rect = torch.linalg.vector_norm(q.clamp(min=0.0), dim=-1) + q.max(-1).values.clamp(max=0.0)
     for region, own in ((circle, own_circle), (rect, own_rect)):
         shared = region.signed_distance(points)
         assert torch.equal(shared, own)
         assert torch.equal(*(torch.autograd.grad(d.sum(), points, retain_graph=True)[0] for d in (shared, own)))
-    assert KeepOut(circle, 15.0) == KeepOut(Circle((3.5, -7.25), 31.0), 15.0)  # the cached box takes no part
+    assert KeepOut(circle, 15.0) == KeepOut(Circle((3.5, -7.2501), 31.03), 15.0)  # the cached box takes no part
 
 
 def test_keep_out_violation_sign_margin_and_gradients() -> None:
