@@ -43,7 +43,7 @@ from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import choice, non_negative, positive_int
-from inspo_bench.steer.passes import CompiledPasses, EagerPasses, finite_sum
+from inspo_bench.steer.passes import CompiledPasses, EagerPasses
 
 FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
 PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
@@ -118,7 +118,7 @@ class InspoSteerer(ConfiguredSteerer):
 
     def descend(self, x: torch.Tensor, total: torch.Tensor) -> tuple[torch.Tensor, int]:
         """One gradient step on J (evaluated at x in grad mode) for all particles at once (`step`)."""
-        return self.step(x, torch.autograd.grad(finite_sum(total), x)[0])
+        return self.step(x, EagerPasses.noise_gradient(x, total))
 
     def step(self, x: torch.Tensor, grad: torch.Tensor) -> tuple[torch.Tensor, int]:
         """The particles moved against J's gradient; returns them and how many were held.
