@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from inspo_bench import demos
+from inspo_bench.errors import UserError
 
 DATASET = Path(__file__).resolve().parent.parent / "inspo_bench" / "data" / "pusht_demos.npz"
 
@@ -75,3 +76,10 @@ def test_an_interrupted_generation_plays_only_the_missing_episodes(isolated: Pat
         for key in ("obs", "action", "state", "episode_ends", "episode_index"):
             np.testing.assert_array_equal(a[key], b[key])
         np.testing.assert_allclose(a["coverage"], b["coverage"], rtol=1e-12)  # shapely's area, last bits aside
+
+
+def test_perturb_is_refused_where_the_expert_takes_none_and_when_negative() -> None:
+    with pytest.raises(UserError, match="takes no --perturb"):
+        demos.check_request("pusht", 2, 1, perturb=0.3)
+    with pytest.raises(UserError, match="--perturb must be >= 0"):
+        demos.check_request("pusht", 2, 1, perturb=-0.1)

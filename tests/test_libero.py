@@ -85,6 +85,32 @@ def test_the_scripted_expert_puts_the_bowl_on_the_plate(tasks) -> None:
     assert episode["success"] and episode["state"].shape[1] == 92
 
 
+def test_a_wander_moves_only_the_position_entries_and_only_while_the_arm_servos_to_a_target() -> None:
+    from inspo_bench.tasks.libero_spatial.expert import Wander
+
+    class Expert:
+        phase = "carry"
+
+    wander, action = Wander(0.4, np.random.default_rng(0)), np.array([0.9, -0.2, 0.0, 0.1, 0.0, 0.0, 1.0])
+    moved = [wander(Expert(), action) for _ in range(20)]
+    assert all(np.array_equal(m[3:], action[3:]) and np.abs(m[:3]).max() <= 1.0 for m in moved)
+    assert np.abs(np.array(moved)[:, :3] - action[:3]).max() > 0.1
+    Expert.phase = "grasp"
+    assert np.array_equal(wander(Expert(), action), action)
+
+
+def test_a_perturbed_demonstration_records_the_experts_commands_and_a_clean_one_is_the_plain_episode() -> None:
+    from inspo_bench.tasks.libero_spatial.demos import demo_episode
+
+    perturbed, plain = demo_episode(0, 0, perturb=0.4), demo_episode(0, 0)
+    assert perturbed["wander"] > 0 and perturbed["success"]
+    assert not np.array_equal(perturbed["state"][:40], plain["state"][:40])  # the arm went elsewhere
+    assert np.abs(perturbed["action"]).max() <= 1.0
+    clean = demo_episode(0, 1, perturb=0.4)  # episode 1 falls in the unperturbed share
+    assert clean["wander"] == 0.0
+    np.testing.assert_array_equal(clean["action"], demo_episode(0, 1)["action"])
+
+
 def test_a_trial_is_a_task_and_a_seed_and_its_sphere_sweeps_across_the_nominal_carry_midway() -> None:
     from inspo_bench.scenestore import frozen_scenes
     from inspo_bench.spec import load_suite

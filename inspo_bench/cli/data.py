@@ -81,6 +81,9 @@ def demos(
     seed: Annotated[int, typer.Option("--seed", help="Dataset seed (start states and expert noise).")] = 0,
     workers: Annotated[int, typer.Option("--workers", help="Processes.")] = 2,
     out_path: Annotated[Path | None, typer.Option("--out", help="npz path (default results/demos/...).")] = None,
+    perturb: Annotated[float, typer.Option("--perturb", help="Perturb the arm's executed position commands by "
+                                           "a wander of up to this std (action units) while recording the "
+                                           "expert's own (DART; LIBERO-Spatial). 0: none.")] = 0.0,
 ) -> None:
     """Generate an expert demonstration dataset and report the expert's success rate."""
     from inspo_bench import demos as demo_lib
@@ -88,7 +91,7 @@ def demos(
 
     if episodes is None:
         episodes = task_package(task).demo_episodes
-    demo_lib.check_request(task, episodes, workers)
+    demo_lib.check_request(task, episodes, workers, perturb)
     path = out_path or Path("results/demos") / f"{task}-{episodes}-seed{seed}.npz"
     stats = {"ok": 0, "n": 0}
 
@@ -100,7 +103,7 @@ def demos(
             stats["ok"] += int(ep["success"])
             progress.update(bar, advance=1, info=f"success {stats['ok']}/{stats['n']}")
 
-        summary = demo_lib.generate(task, episodes, seed, workers, path, on_episode)
+        summary = demo_lib.generate(task, episodes, seed, workers, path, on_episode, perturb)
     out.print(f"expert success {summary['succeeded']}/{summary['attempted']} ({100 * summary['rate']:.1f}%), "
               f"{summary['steps']} steps kept, {summary['seconds']:.0f} s -> {summary['path']}")
 

@@ -28,9 +28,12 @@ class Expert(Protocol):
     def act(self, sim: Any) -> np.ndarray: ...
 
 
-def run_expert(sim: Any, expert: Expert, max_steps: int, on_step: Any = None) -> dict[str, Any]:
+def run_expert(sim: Any, expert: Expert, max_steps: int, on_step: Any = None,
+               perturb: Callable[[Expert, np.ndarray], np.ndarray] | None = None) -> dict[str, Any]:
     """Play the expert until the task succeeds and the expert says it is done (or max_steps); returns
-    obs, actions, states, success, steps."""
+    obs, actions, states, success, steps. With `perturb`, the arm executes perturb(expert, action) while the
+    expert's own action is recorded (DART): the demonstrations then show how the expert corrects a
+    deviation, which a policy's compounding errors or a steerer's detour lead it into."""
     obs, actions, states = [], [], []
     success = False
     for _ in range(max_steps):
@@ -38,7 +41,7 @@ def run_expert(sim: Any, expert: Expert, max_steps: int, on_step: Any = None) ->
         states.append(sim.get_state())
         action = expert.act(sim)
         actions.append(action.astype(np.float32))
-        sim.step(action)
+        sim.step(action if perturb is None else perturb(expert, action))
         if on_step is not None:
             on_step(sim)
         success = success or sim.success()

@@ -70,6 +70,32 @@ class Style:
                      pause_steps=0)
 
 
+WANDER_PHASES = ("approach", "descend", "lift", "carry", "lower")  # the arm moves toward a target: it can correct
+WANDER_RHO = 0.8  # step-to-step correlation of the wander, so that it drifts the arm a few centimetres
+
+
+@dataclass
+class Wander:
+    """A perturbation of the expert's executed position command (`run_expert(perturb=...)`): AR(1) noise of
+    stationary std `scale` (action units) on the three position entries, only in the phases that servo to a
+    target (never while the fingers close or open), so the expert's next commands bring the arm back."""
+
+    scale: float
+    rng: np.random.Generator
+
+    def __post_init__(self) -> None:
+        self.offset = np.zeros(3)
+
+    def __call__(self, expert: LiberoExpert, action: np.ndarray) -> np.ndarray:
+        if self.scale <= 0 or expert.phase not in WANDER_PHASES:
+            return action
+        fresh = self.rng.standard_normal(3) * self.scale * np.sqrt(1 - WANDER_RHO ** 2)
+        self.offset = WANDER_RHO * self.offset + fresh
+        executed = action.copy()
+        executed[:3] = np.clip(action[:3] + self.offset, -1.0, 1.0)
+        return executed
+
+
 class LiberoExpert:
     """Stateful: call `act(sim)` once per control step; `done` once it has let go of the bowl and risen."""
 
