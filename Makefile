@@ -104,10 +104,14 @@ libero-data: install-libero
 	$(PY) -m inspo_bench.tasks.arm.rollout libero_spatial $(LIBERO_DEMOS) --holdout 100 --horizon 10
 	$(BENCH) scenes libero_spatial --seed 0 --n 50 --workers 2 --format json > suites/libero_spatial_scenes.json
 
-# The state-observation Drifting policy (after libero-data; the shipped one, about 2 hours here): four
-# legs, each continuing the last, the last two at lower learning rates; then its runs on the 50 trials.
+# The state-observation Drifting policy (after libero-data; the shipped one, about 4 hours here): four
+# legs on the plain demonstrations, each continuing the last, the last two at lower learning rates; then
+# perturbed demonstrations (DART, docs/tasks/libero_spatial.md) and two legs on them.
+LIBERO_DART := results/demos/libero_spatial_dart.npz
 LIBERO_STATE := --task libero_spatial --obs state --policy drifting --dataset $(LIBERO_DEMOS) --eval-every 0 \
   --final-episodes 10
+LIBERO_STATE_DART := --task libero_spatial --obs state --policy drifting --dataset $(LIBERO_DART) --eval-every 0 \
+  --final-episodes 0 --lr 1e-4
 policies-libero-state: install-libero
 	mkdir -p results/ckpt results/logs
 	$(BENCH) train $(LIBERO_STATE) --minutes 15 --out results/ckpt/state_15.pt > results/logs/train_libero_state.log 2>&1
@@ -116,6 +120,11 @@ policies-libero-state: install-libero
 	$(BENCH) train $(LIBERO_STATE) --minutes 22 --lr 1.5e-4 --init results/ckpt/state_45.pt --out results/ckpt/state_67.pt \
 	  >> results/logs/train_libero_state.log 2>&1
 	$(BENCH) train $(LIBERO_STATE) --minutes 60 --lr 1e-4 --init results/ckpt/state_67.pt \
+	  --out results/ckpt/state_127.pt >> results/logs/train_libero_state.log 2>&1
+	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --perturb 0.4 --workers 2 --out $(LIBERO_DART)
+	$(BENCH) train $(LIBERO_STATE_DART) --minutes 35 --init results/ckpt/state_127.pt --out results/ckpt/state_dart.pt \
+	  >> results/logs/train_libero_state.log 2>&1
+	$(BENCH) train $(LIBERO_STATE_DART) --minutes 25 --init results/ckpt/state_dart.pt \
 	  --out inspo_bench/checkpoints/libero_spatial_state_drifting.pt >> results/logs/train_libero_state.log 2>&1
 paper-libero-state: install-libero
 	$(BENCH) run --suite libero_spatial_state --steerer none --nominal --workers 2

@@ -28,6 +28,8 @@ TOY = "doubles:toy_policy"
     (("table",), "no finished episodes"),
     (("show", "7"), "no run 7"),
     (("demos", "nowhere", "--episodes", "1"), "unknown task 'nowhere'"),
+    (("demos", "pusht", "--episodes", "1", "--perturb", "0.3"), "takes no --perturb"),
+    (("demos", "pusht", "--episodes", "1", "--perturb", "-1"), "--perturb must be >= 0"),
     (("run", "--suite", "smoke", "--policy", TOY, "--executor", "dask"), "--executor must be one of local, ray"),
     (("bench", "--np-sweep", "8,x"), "--np-sweep wants numbers separated by commas"),
     (("bench", "--workers", "1,1.5"), "--workers wants integers"),
