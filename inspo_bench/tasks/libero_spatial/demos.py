@@ -29,7 +29,7 @@ def demo_episode(seed: int, index: int, perturb: float = 0.0) -> dict[str, Any]:
     style = Style.sample(rng)
     wander_rng = np.random.default_rng(derive_seed("libero_spatial-demo-wander", seed, index))
     scale = 0.0 if perturb <= 0 or wander_rng.random() < CLEAN_SHARE else perturb * float(wander_rng.uniform(0.5, 1))
-    episode = run_expert(sim, LiberoExpert(style, rng), MAX_STEPS, perturb=Wander(scale, wander_rng) if scale else None)
+    episode = run_expert(sim, LiberoExpert(style, rng), MAX_STEPS, perturb=Wander(scale, wander_rng))
     states = np.hstack([np.full((len(episode["state"]), 1), float(task)), episode["state"]])
     return {"index": index, "obs": episode["obs"].astype(np.float32), "action": episode["action"].astype(np.float32),
             "state": states, "success": bool(episode["success"]),
