@@ -187,6 +187,37 @@ def test_a_stored_demonstration_row_renders_in_its_own_tasks_world_what_was_seen
     assert all(np.array_equal(live[name], again[name]) for name in live if name != "instruction")
 
 
+def test_a_rendered_suite_draws_each_stored_row_with_its_own_distractor_sphere_near_the_grip_site() -> None:
+    from inspo_bench.scenestore import frozen_scenes
+    from inspo_bench.spec import load_suite
+    from inspo_bench.tasks.libero_spatial.cameras import CAMERAS
+    from inspo_bench.tasks.libero_spatial.task import DISTRACTOR_BOX, DISTRACTOR_CLEARANCE
+
+    hidden, drawn = (load_suite(name).make_task() for name in ("libero_spatial", "libero_spatial_rendered"))
+    scenes, _ = frozen_scenes(load_suite("libero_spatial"))
+    hidden.reset(scenes[10])  # task 2
+    rows = []
+    for action in np.random.default_rng(2).uniform(-0.5, 0.5, size=(4, 7)):
+        hidden.step(action)
+        rows.append(np.concatenate([[2.0], hidden.sim.get_state()]))
+    centres, seen = [], []
+    for row in rows:
+        hidden.restore(row)
+        plain = hidden.observation()
+        drawn.restore(row)
+        offset = drawn.path.at(0) - drawn.sim.eef_pos
+        assert np.all(offset >= np.array(DISTRACTOR_BOX[0]) - 1e-9) and np.all(offset <= DISTRACTOR_BOX[1])
+        assert np.linalg.norm(offset) >= drawn.radius + DISTRACTOR_CLEARANCE
+        with_sphere = drawn.observation()
+        assert np.array_equal(plain["robot0_eef_pos"], with_sphere["robot0_eef_pos"])
+        seen.append([not np.array_equal(plain[f"{c}_image"], with_sphere[f"{c}_image"]) for c in CAMERAS])
+        centres.append(drawn.path.at(0))
+    assert all(any(cameras) for cameras in seen), seen  # every row's sphere shows in a camera
+    assert len({tuple(c) for c in centres}) == len(rows)  # a sphere of its own for each row
+    drawn.restore(rows[0])
+    assert np.array_equal(drawn.path.at(0), centres[0])  # the row alone decides where
+
+
 @pytest.fixture(scope="module")
 def two_demos(tmp_path_factory: pytest.TempPathFactory, config: Path) -> Path:
     from inspo_bench import demos
@@ -222,6 +253,31 @@ def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructio
     data, _ = load_checkpoint(isolated / "p.pt")
     vocab = data["config"]["language"]["vocab"]
     assert "ramekin" in vocab and "plate" in vocab and data["config"]["language"]["features"] == ["instruction"]
+
+
+def test_an_image_policy_trains_on_two_renderings_of_the_rows_one_with_distractor_spheres(cli, isolated: Path,
+                                                                                        two_demos: Path) -> None:
+    from inspo_bench.frames import cached, states_digest
+    from inspo_bench.spec import load_suite
+
+    base = ["train", "--task", "libero_spatial", "--obs", "image", "--policy", "drifting", "--dataset",
+            str(two_demos), "--steps", "2", "--batch", "4", "--dims", "16,32", "--eval-every", "0",
+            "--final-episodes", "0", "--frame-every", "8"]
+    code, _, err = cli(*base, "--also-frames", "libero_spatial_state", "--out", str(isolated / "bad.pt"))
+    assert code == 2 and "--also-frames libero_spatial_state" in err and not (isolated / "bad.pt").exists()
+    code, _, err = cli(*base, "--also-frames", "libero_spatial_rendered", "--out", str(isolated / "m.pt"))
+    assert code == 0, err
+    features = load_suite("libero_spatial").make_task().features
+    plain, distracted = (cached(load_suite(name), features, states_digest(two_demos), every=8)
+                         for name in ("libero_spatial", "libero_spatial_rendered"))
+    assert plain is not None and distracted is not None
+    assert np.array_equal(plain["robot0_eef_pos"], distracted["robot0_eef_pos"])
+    differs = [not np.array_equal(a, b) for a, b in zip(plain["agentview_image"], distracted["agentview_image"],
+                                                         strict=True)]
+    assert np.mean(differs) > 0.5  # most rows show their sphere (some place it behind the arm or out of view)
+    card = json.loads((isolated / "m.card.json").read_text())
+    assert card["config"]["also_frames"] == ["libero_spatial_rendered"]
+    assert card["data"]["windows"] == len(plain["agentview_image"])  # windows are rows, not renderings
 
 
 def test_a_state_policy_trains_on_the_object_state_restored_from_the_stored_rows(cli, isolated: Path,

@@ -149,6 +149,10 @@ def train(
                                                   "(default 32).")] = None,
     frame_every: Annotated[int, typer.Option("--frame-every", help="Images: render and train on each episode's "
                                              "every K-th step only (suites observing one step).")] = 1,
+    also_frames: Annotated[list[str] | None, typer.Option("--also-frames", help="Images: another suite's rendering "
+                                                          "of the same rows (e.g. libero_spatial_rendered, a "
+                                                          "distractor sphere drawn in), mixed in at random; "
+                                                          "repeatable.")] = None,
     device: DeviceOption = "cpu",
 ) -> None:
     """Train a policy of any kind on the expert demonstrations (EMA weights + card)."""
@@ -162,7 +166,8 @@ def train(
                       down_dims=_integers("--dims", dims) or (), encoder={k: v for k, v in encoder.items() if v},
                       eval_every=eval_every, eval_episodes=eval_episodes, final_eval_episodes=final_episodes,
                       seed=seed, init=init, init_encoders=init_encoders,
-                      freeze_encoders=freeze_encoders, frame_every=frame_every, device=device,
+                      freeze_encoders=freeze_encoders, frame_every=frame_every,
+                      also_frames=tuple(also_frames or ()), device=device,
                       command="inspo-bench " + " ".join(cli_app.ARGV))
     progress = progress_bar()
     bar = progress.add_task(f"train {policy}", total=steps if steps < 1_000_000 else None, info="")

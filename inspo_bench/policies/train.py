@@ -69,6 +69,7 @@ class TrainConfig:
     init_encoders: str = ""  # a checkpoint of any kind whose image encoders to start from (same cameras and config)
     freeze_encoders: bool = False  # keep the image encoders as initialized; their outputs are computed once
     frame_every: int = 1  # images: render (and train on) each episode's every K-th step only (observe = 1)
+    also_frames: tuple[str, ...] = ()  # images: other suites' renderings of the same rows (mixed_frames)
     device: str = CPU  # where the network trains (device.py); the data stay on the CPU, each batch moves over
     command: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
@@ -209,6 +210,29 @@ def observation_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, window
             for name, array in rendered.items()}
 
 
+def mixed_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Windows, every: int,
+                 also: Sequence[str]) -> tuple[dict[str, Any], int]:
+    """The suite's frames of every row followed by each of the `also` suites' (the same rows rendered
+    otherwise: LIBERO's rendered suite draws a distractor sphere into them), and how many renderings there
+    are; a training sample takes one of them at random, so the policy learns what they have in common."""
+    frames = observation_frames(suite, spec, dataset, windows, every)
+    if not also:
+        return frames, 1
+    if stores_observations(spec.features):
+        raise UserError("--also-frames is for image suites: a state suite's observations are the stored rows")
+    renderings = [frames]
+    for name in also:
+        other = load_suite(name)
+        if other.task != suite.task or other.horizons != suite.horizons or \
+                [f.name for f in other.make_task().features] != [f.name for f in spec.features]:
+            raise UserError(f"--also-frames {name}: it must observe as '{suite.name}' does (same task, features "
+                            f"and horizons)")
+        renderings.append(observation_frames(other, spec, dataset, windows, every))
+    joined = {name: np.concatenate([r[name] for r in renderings]) if isinstance(array, np.ndarray)
+              else torch.cat([r[name] for r in renderings]) for name, array in frames.items()}
+    return joined, len(renderings)
+
+
 LANGUAGE_DIM = 32  # an instruction's embedding size
 
 
@@ -277,9 +301,11 @@ def train(cfg: TrainConfig, out: Path | None = None,
     windows = load_windows(dataset, hz.observe, hz.predict)
     torch.manual_seed(cfg.seed)
     spec = PolicySpec(suite.make_task().features, hz.observe, hz.predict, windows.actions.shape[-1])
-    frames = observation_frames(suite, spec, dataset, windows, cfg.frame_every)
+    frames, renderings = mixed_frames(suite, spec, dataset, windows, cfg.frame_every, cfg.also_frames)
     windows = on_rendered_rows(windows, dataset, cfg.frame_every)
     states = torch.cat([frames[f.name] for f in spec.features if f.kind == "state"], dim=-1)
+    rows_per_rendering = len(states) // renderings
+    states = states[:rows_per_rendering]  # the proprioception is the same in every rendering
     net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": states.shape[-1], "observe": hz.observe,
                "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64,
                **vision_config(spec, cfg.encoder), **language_config(spec, frames)}
@@ -293,7 +319,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
     encoders = _encoders_from(Path(cfg.init_encoders), net_cfg, policy.net, cfg.freeze_encoders) \
         if cfg.init_encoders else None
     actions = policy.act_norm.normalize(windows.actions)
-    texts = [frames[f.name] for f in spec.features if f.kind == "language"]
+    texts = [frames[f.name][:rows_per_rendering] for f in spec.features if f.kind == "language"]
     positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1), texts)
     net = policy.to(device).net
     ema = EMA(net)
@@ -308,7 +334,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
     inputs = {k: v for k, v in frames.items() if k not in encoded}
 
     def loss_of(idx: torch.Tensor) -> torch.Tensor:
-        rows = windows.index[idx]
+        rows = windows.index[idx] + rows_per_rendering * torch.randint(0, renderings, (len(idx), 1))
         target = (actions[idx] if positives is None else actions[positives[idx]]).to(device)
         obs = {k: v[rows].to(device) if torch.is_tensor(v) else v[rows.numpy()] for k, v in inputs.items()}
         cond = policy.encode(obs, {k: v[rows].to(device) for k, v in encoded.items()})

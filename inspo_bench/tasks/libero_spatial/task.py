@@ -12,6 +12,7 @@ future centres. The sphere has no physical effect; whether the policy's cameras 
 from __future__ import annotations
 
 import gc
+import hashlib
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,7 @@ import torch
 
 from inspo_bench.errors import UserError
 from inspo_bench.features import Feature, Observation
-from inspo_bench.spec import Scene
+from inspo_bench.spec import Scene, derive_seed
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
 from inspo_bench.tasks.arm.task import ArmTask, Features
@@ -39,6 +40,10 @@ POINTS = 4  # grip site, bowl, two fingertips
 # freed (measured: one row of each of 7 tasks rendered in turn, 5.6 GB from the third task on).
 KEPT_WORLDS = 3
 PARKED = (0.0, 0.0, -1.0)
+# A demonstration row's distractor sphere (restore, rendered suites): offsets (m) from the grip site, x y z low
+# and high. The trials' sphere passes 0-10 cm from the grip site during the carry and 10-30 cm away before it.
+DISTRACTOR_BOX = ((-0.25, -0.25, -0.05), (0.25, 0.25, 0.15))
+DISTRACTOR_CLEARANCE = 0.02
 
 
 class LiberoSpatialTask(ArmTask):
@@ -81,13 +86,17 @@ class LiberoSpatialTask(ArmTask):
         self._start(constraints_on)
 
     def restore(self, state: np.ndarray) -> None:
-        """A stored demonstration row (the task's index, then the MuJoCo state) in its task's world, the
-        sphere parked out of sight, so `observation()` renders what the policy saw there."""
+        """A stored demonstration row (the task's index, then the MuJoCo state) in its task's world, so
+        `observation()` renders what the policy saw there. The demonstrations had no sphere: it is parked out
+        of sight, or, where this suite draws it, placed as a distractor (`distractor_centre`), so that a
+        policy can be taught to ignore it in its images (train --also-frames)."""
         self._enter(int(state[0]))
-        self.path, self.t = ObstaclePath(self.radius, PARKED), 0
-        self.sim.move_obstacle(self.path.at(0))
+        self.t = 0
+        self.sim.move_obstacle(np.asarray(PARKED))
         self.sim.restore(np.asarray(state[1:], dtype=np.float64))
         self.sim.refresh_observation()
+        centre = distractor_centre(state, self.sim.eef_pos, self.radius) if self.render_obstacle else PARKED
+        self.path = ObstaclePath(self.radius, tuple(float(v) for v in centre))
 
     def render_group(self, state: np.ndarray) -> int:
         """Which world a stored row renders in (the demo-frame cache groups its work by it)."""
@@ -122,6 +131,19 @@ class LiberoSpatialTask(ArmTask):
         success = self.sim.success()
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
                            overlap=overlap, features=features)
+
+
+def distractor_centre(state: np.ndarray, grip: np.ndarray, radius: float) -> np.ndarray:
+    """Where a demonstration row's distractor sphere is drawn: a point of the box DISTRACTOR_BOX around the
+    grip site, at least DISTRACTOR_CLEARANCE from it beyond the radius (it never hides the wrist camera),
+    drawn from the row itself, so the same row always gets the same sphere whatever the worker order."""
+    rng = np.random.default_rng(derive_seed("libero_spatial-distractor",
+                                            hashlib.sha256(np.ascontiguousarray(state).tobytes()).hexdigest()))
+    low, high = np.asarray(DISTRACTOR_BOX[0]), np.asarray(DISTRACTOR_BOX[1])
+    while True:
+        offset = rng.uniform(low, high)
+        if np.linalg.norm(offset) >= radius + DISTRACTOR_CLEARANCE:
+            return np.asarray(grip, dtype=np.float64) + offset
 
 
 def _recent(store: dict[int, Any], key: int, build: Any) -> Any:
