@@ -89,7 +89,9 @@ def _text_rows(known: list[str], values: np.ndarray) -> np.ndarray:
 
 
 def _meta(suite: SuiteSpec, features: Sequence[Feature], digest: str) -> dict[str, Any]:
-    return {"suite": suite.name, "states_sha256": digest, "features": describe(features)}
+    """What a cache's frames depend on besides the rows: a cache recording anything else is stale (drawn again)."""
+    return {"suite": suite.name, "states_sha256": digest, "features": describe(features),
+            "render_version": suite.package().render_version}
 
 
 def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str,
@@ -99,7 +101,8 @@ def cached(suite: SuiteSpec, features: Sequence[Feature], digest: str,
     folder = cache_dir(suite, digest, every)
     try:
         meta = json.loads((folder / "meta.json").read_text())
-        if {k: meta.get(k) for k in ("suite", "states_sha256", "features")} != _meta(suite, features, digest):
+        expected = _meta(suite, features, digest)
+        if {k: meta.get(k) for k in expected} != expected:
             return None
         found = {name: np.load(folder / f"{name}.npy", mmap_mode="r") for name in meta["shapes"]}
         for name, texts in meta.get("texts", {}).items():  # a language feature: each row's index into its texts

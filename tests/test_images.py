@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from inspo_bench.episode import play_episode
+from inspo_bench.frames import cached, states_digest
 from inspo_bench.policies.checkpoint import load_checkpoint
 from inspo_bench.policies.drifting import DriftingPolicy
 from inspo_bench.policies.train import DATA_DIR
@@ -88,6 +89,19 @@ def _tiny_dataset(path: Path, episodes: int = 2) -> Path:
     return path
 
 
+def _assert_an_older_rendering_is_stale(folder: Path, dataset: Path) -> None:
+    """A cache whose meta records another version of the task's drawing is not read (it is drawn again)."""
+    suite = load_suite("pusht_image")
+    features, digest = suite.make_task().features, states_digest(dataset)
+    assert cached(suite, features, digest) is not None
+    meta_file = folder / "meta.json"
+    meta = json.loads(meta_file.read_text())
+    assert meta["render_version"] == suite.package().render_version == 1
+    meta_file.write_text(json.dumps({**meta, "render_version": 0}))
+    assert cached(suite, features, digest) is None
+    meta_file.write_text(json.dumps(meta))
+
+
 def test_an_image_policy_trains_end_to_end_from_rendered_demonstrations(cli, isolated: Path) -> None:
     dataset = _tiny_dataset(isolated / "tiny.npz")
     out = isolated / "img_drifting.pt"
@@ -95,6 +109,7 @@ def test_an_image_policy_trains_end_to_end_from_rendered_demonstrations(cli, iso
     assert code == 0, err
     cache = list((isolated / "results/cache/demo_frames").glob("pusht_image-*"))
     assert len(cache) == 1 and (cache[0] / "image.npy").is_file()
+    _assert_an_older_rendering_is_stale(cache[0], dataset)
     code, _, err = cli("train", "--task", "pusht", "--obs", "image", "--policy", "drifting", "--steps", "2",
                        "--batch", "4", "--dims", "16,32", "--encoder-widths", "8,16", "--encoder-blocks", "1,1",
                        "--keypoints", "4", "--eval-every", "0", "--final-episodes", "1", "--dataset", str(dataset),

@@ -224,7 +224,7 @@ def mixed_frames(suite: SuiteSpec, spec: PolicySpec, dataset: Path, windows: Win
     for name in also:
         other = load_suite(name)
         if other.task != suite.task or other.horizons != suite.horizons or \
-                [f.name for f in other.make_task().features] != [f.name for f in spec.features]:
+                describe(other.make_task().features) != describe(spec.features):
             raise UserError(f"--also-frames {name}: it must observe as '{suite.name}' does (same task, features "
                             f"and horizons)")
         renderings.append(observation_frames(other, spec, dataset, windows, every))

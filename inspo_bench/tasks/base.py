@@ -89,11 +89,12 @@ class TaskPackage:
     count_trials: int = 0  # a run of exactly this many trials is tabled as counts (# Success, # Collision)
     scene_version: int = 1  # bump when the scene generator's output changes: cached generated scenes are redone
     task_version: int = 1  # bump when the same actions play out otherwise: older runs are other runs (identity.py)
+    render_version: int = 1  # bump when a restored state is drawn otherwise: older frame caches are redone (frames.py)
 
     @staticmethod
     def shipped(package: str, task_class: str, score_label: str, length_unit: str,
                 demo_episodes: int = 200, count_trials: int = 0, scene_version: int = 1,
-                task_version: int = 1) -> TaskPackage:
+                task_version: int = 1, render_version: int = 1) -> TaskPackage:
         """A task package laid out as the shipped ones are: `task.py` holds the task class, `scenes.py`
         `generate_scene` and `random_start`, `demos.py` `demo_episode`."""
         return TaskPackage(name=package.rsplit(".", 1)[-1], task=f"{package}.task:{task_class}",
@@ -101,7 +102,7 @@ class TaskPackage:
                            scene_generator=f"{package}.scenes:generate_scene",
                            heldout_start=f"{package}.scenes:random_start", demo_episode=f"{package}.demos:demo_episode",
                            demo_episodes=demo_episodes, count_trials=count_trials, scene_version=scene_version,
-                           task_version=task_version)
+                           task_version=task_version, render_version=render_version)
 
     def load(self, what: str) -> Any:
         from inspo_bench.errors import UserError
