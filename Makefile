@@ -112,7 +112,7 @@ LIBERO_STATE := --task libero_spatial --obs state --policy drifting --dataset $(
   --final-episodes 10
 LIBERO_STATE_DART := --task libero_spatial --obs state --policy drifting --dataset $(LIBERO_DART) --eval-every 0 \
   --final-episodes 0 --lr 1e-4
-policies-libero-state: install-libero
+policies-libero-state: install-libero $(LIBERO_DART)
 	mkdir -p results/ckpt results/logs
 	$(BENCH) train $(LIBERO_STATE) --minutes 15 --out results/ckpt/state_15.pt > results/logs/train_libero_state.log 2>&1
 	$(BENCH) train $(LIBERO_STATE) --minutes 30 --init results/ckpt/state_15.pt --out results/ckpt/state_45.pt \
@@ -121,11 +121,12 @@ policies-libero-state: install-libero
 	  >> results/logs/train_libero_state.log 2>&1
 	$(BENCH) train $(LIBERO_STATE) --minutes 60 --lr 1e-4 --init results/ckpt/state_67.pt \
 	  --out results/ckpt/state_127.pt >> results/logs/train_libero_state.log 2>&1
-	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --perturb 0.4 --workers 2 --out $(LIBERO_DART)
 	$(BENCH) train $(LIBERO_STATE_DART) --minutes 35 --init results/ckpt/state_127.pt --out results/ckpt/state_dart.pt \
 	  >> results/logs/train_libero_state.log 2>&1
 	$(BENCH) train $(LIBERO_STATE_DART) --minutes 25 --init results/ckpt/state_dart.pt \
 	  --out inspo_bench/checkpoints/libero_spatial_state_drifting.pt >> results/logs/train_libero_state.log 2>&1
+$(LIBERO_DART): | install-libero
+	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --perturb 0.4 --workers 2 --out $(LIBERO_DART)
 paper-libero-state: install-libero
 	$(BENCH) run --suite libero_spatial_state --steerer none --nominal --workers 2
 	$(BENCH) run --suite libero_spatial_state --steerer none --workers 2
@@ -133,24 +134,37 @@ paper-libero-state: install-libero
 	$(BENCH) run --suite libero_spatial_state --steerer inspo --np 8,16,32 --workers 2
 	$(BENCH) table --suite libero_spatial_state
 
-# Table IV's policies (after libero-data): the demonstrations' every 4th step rendered once (18,549 frames,
-# 1.8 GB), the Drifting policy end to end in three legs (140 minutes here) and a fourth on its encoders, frozen
-# (their features computed once; 20 minutes), then its flow-matching twin on the same frozen encoders.
-LIBERO_TRAIN := --task libero_spatial --obs image --dataset $(LIBERO_DEMOS) --frame-every 4
-policies-libero: install-libero
+# Table IV's policies (after libero-data; about 6 hours here): the demonstrations' every 4th step rendered once
+# (18,549 frames, 1.8 GB), the Drifting policy end to end in three legs and a fourth on its encoders, frozen (their
+# features computed once), its flow-matching twin on the same frozen encoders; then both on the perturbed
+# demonstrations' every 4th step rendered twice, plain and with distractor spheres (docs/tasks/libero_spatial.md).
+LIBERO_TRAIN := --task libero_spatial --obs image --dataset $(LIBERO_DEMOS) --frame-every 4 --eval-every 0 \
+  --final-episodes 0
+LIBERO_TRAIN_DART := --task libero_spatial --obs image --dataset $(LIBERO_DART) --frame-every 4 --eval-every 0 \
+  --final-episodes 0 --also-frames libero_spatial_rendered --init-encoders results/ckpt/image_140.pt --freeze-encoders
+LIBERO_LOG := results/logs/train_libero.log
+policies-libero: install-libero $(LIBERO_DART)
+	mkdir -p results/ckpt results/logs
 	$(BENCH) render-demos --suite libero_spatial --dataset $(LIBERO_DEMOS) --frame-every 4 --workers 2
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 25 --eval-every 0 --final-episodes 0 \
-	  --out results/ckpt/image_25.pt > results/logs/train_libero_drifting.log 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 60 --eval-every 0 --final-episodes 0 \
-	  --init results/ckpt/image_25.pt --out results/ckpt/image_85.pt >> results/logs/train_libero_drifting.log 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 55 --lr 1.5e-4 --eval-every 0 --final-episodes 0 \
-	  --init results/ckpt/image_85.pt --out results/ckpt/image_140.pt >> results/logs/train_libero_drifting.log 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 20 --lr 1e-4 --eval-every 0 --final-episodes 0 \
-	  --init results/ckpt/image_140.pt --init-encoders results/ckpt/image_140.pt --freeze-encoders \
-	  --out inspo_bench/checkpoints/libero_spatial_drifting.pt >> results/logs/train_libero_drifting.log 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 30 --eval-every 0 --final-episodes 0 \
-	  --init-encoders results/ckpt/image_140.pt --freeze-encoders \
-	  > results/logs/train_libero_flow.log 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 25 --out results/ckpt/image_25.pt > $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 60 --init results/ckpt/image_25.pt \
+	  --out results/ckpt/image_85.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 55 --lr 1.5e-4 --init results/ckpt/image_85.pt \
+	  --out results/ckpt/image_140.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 20 --lr 1e-4 --init results/ckpt/image_140.pt \
+	  --init-encoders results/ckpt/image_140.pt --freeze-encoders --out results/ckpt/image_160.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 30 --init-encoders results/ckpt/image_140.pt \
+	  --freeze-encoders --out results/ckpt/flow_30.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) render-demos --suite libero_spatial --dataset $(LIBERO_DART) --frame-every 4 --workers 2
+	$(BENCH) render-demos --suite libero_spatial_rendered --dataset $(LIBERO_DART) --frame-every 4 --workers 2
+	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 40 --lr 1e-4 --init results/ckpt/image_160.pt \
+	  --out results/ckpt/image_dart.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 25 --lr 1e-4 --init results/ckpt/image_dart.pt \
+	  --out results/ckpt/image_dart2.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 30 --lr 5e-5 --init results/ckpt/image_dart2.pt \
+	  --out inspo_bench/checkpoints/libero_spatial_drifting.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN_DART) --policy flow --batch 256 --minutes 30 --init results/ckpt/flow_30.pt \
+	  --out inspo_bench/checkpoints/libero_spatial_flow.pt >> $(LIBERO_LOG) 2>&1
 
 # Table IV: every method on the 50 LIBERO-Spatial trials, the sphere not drawn and drawn into the images;
 # `table --suite libero_spatial` shows Not Rendered | Rendered side by side. Guided flow's strengths: the best

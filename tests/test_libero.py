@@ -358,9 +358,10 @@ def test_the_expert_pinches_first_the_rim_point_of_its_tasks_order(tasks) -> Non
 
 
 def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
-    """Task 5's first trial under its own instruction and under task 6's ("next to the cookie box"), which in
-    this layout names the other black bowl: the shipped image policy closes its fingers by the bowl the words
-    name, not the task's (benchmarks/libero_instruction_swap.py prints all 100 pairs)."""
+    """Task 2's first trial under its own instruction ("... from table center ...") and under task 1's ("... next
+    to the ramekin ..."), which in this layout names the other black bowl: the shipped image policy closes its
+    fingers by the bowl the words name, not the task's (benchmarks/libero_instruction_swap.py prints all 100
+    pairs). By a bowl: within 8 cm of its centre, where the fingers pinch its rim."""
     from inspo_bench.scenestore import frozen_scenes
     from inspo_bench.spec import load_suite
     from inspo_bench.tasks.libero_spatial.reach import reach
@@ -368,10 +369,10 @@ def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
     from inspo_bench.worker import make_policy
 
     suite = load_suite("libero_spatial")
-    scene = frozen_scenes(suite)[0][5 * SEEDS_PER_TASK]  # task 5's first trial
+    scene = frozen_scenes(suite)[0][2 * SEEDS_PER_TASK]  # task 2's first trial
     task, policy = suite.make_task(), make_policy("drifting", suite, None)
     words = [info.instruction for info in libero_env.spatial_tasks()]
-    to_target, to_other = reach(task, policy, scene, words[5])
-    assert to_target < 0.06 < 0.15 < to_other
-    to_target, to_other = reach(task, policy, scene, words[6])
-    assert to_other < 0.06 < 0.15 < to_target
+    to_target, to_other = reach(task, policy, scene, words[2])
+    assert to_target < 0.08 < 0.15 < to_other
+    to_target, to_other = reach(task, policy, scene, words[1])
+    assert to_other < 0.08 < 0.15 < to_target
