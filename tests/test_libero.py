@@ -361,7 +361,7 @@ def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
     """Task 2's first trial under its own instruction ("... from table center ...") and under task 1's ("... next
     to the ramekin ..."), which in this layout names the other black bowl: the shipped image policy closes its
     fingers by the bowl the words name, not the task's (benchmarks/libero_instruction_swap.py prints all 100
-    pairs). By a bowl: within 8 cm of its centre, where the fingers pinch its rim."""
+    pairs)."""
     from inspo_bench.scenestore import frozen_scenes
     from inspo_bench.spec import load_suite
     from inspo_bench.tasks.libero_spatial.reach import reach
@@ -373,6 +373,6 @@ def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
     task, policy = suite.make_task(), make_policy("drifting", suite, None)
     words = [info.instruction for info in libero_env.spatial_tasks()]
     to_target, to_other = reach(task, policy, scene, words[2])
-    assert to_target < 0.08 < 0.15 < to_other
+    assert to_target < 0.06 < 0.15 < to_other
     to_target, to_other = reach(task, policy, scene, words[1])
-    assert to_other < 0.08 < 0.15 < to_target
+    assert to_other < 0.06 < 0.15 < to_target
