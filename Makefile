@@ -162,6 +162,8 @@ policies-libero: install-libero $(LIBERO_DART)
 	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 25 --lr 1e-4 --init results/ckpt/image_dart.pt \
 	  --out results/ckpt/image_dart2.pt >> $(LIBERO_LOG) 2>&1
 	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 30 --lr 5e-5 --init results/ckpt/image_dart2.pt \
+	  --out results/ckpt/image_dart3.pt >> $(LIBERO_LOG) 2>&1
+	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 40 --lr 5e-5 --init results/ckpt/image_dart3.pt \
 	  --out inspo_bench/checkpoints/libero_spatial_drifting.pt >> $(LIBERO_LOG) 2>&1
 	$(BENCH) train $(LIBERO_TRAIN_DART) --policy flow --batch 256 --minutes 30 --init results/ckpt/flow_30.pt \
 	  --out inspo_bench/checkpoints/libero_spatial_flow.pt >> $(LIBERO_LOG) 2>&1
