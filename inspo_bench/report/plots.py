@@ -26,17 +26,18 @@ def tradeoff(frame: pd.DataFrame, title: str, score_label: str, path: Path) -> P
     """Score (95% CI) against median planning time per control step, one point per table row."""
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     colours: dict[str, str] = {}
-    for (method, variant), rows in frame.groupby(["method", "variant"], sort=False):
-        # rows told apart by a parameter outside the Param. column, away from its default (e.g. a reference
-        # run): hollow markers in the method's colour
+    # rows told apart by a parameter outside the Param. column: at its default they join the method's
+    # plain series, away from it (e.g. an ablation) they get hollow markers in the method's colour
+    frame = frame.assign(series=frame["variant"].where(~frame["variant_default"].astype(bool), ""))
+    for (method, variant), rows in frame.groupby(["method", "series"], sort=False):
         colour = colours.setdefault(method, f"C{len(colours)}")
-        hollow = bool(variant) and not bool(rows["variant_default"].all())
+        hollow = bool(variant)
         ax.errorbar(rows["time_median"], rows["score"], yerr=rows.apply(score_ci, axis=1), fmt="o", capsize=3,
                     color=colour, mfc="none" if hollow else colour,
                     label=f"{method} ({variant})" if variant else method)
         for _, r in rows.iterrows():
-            text = r["param"].removesuffix(", " + variant) if variant else r["param"]
-            if text not in ("--", variant):
+            text = r["param"].removesuffix(", " + r["variant"]) if r["variant"] else r["param"]
+            if text not in ("--", r["variant"]):
                 ax.annotate(text, (r["time_median"], r["score"]), textcoords="offset points", xytext=(5, 4),
                             fontsize=7)
     ax.set_xscale("log")
