@@ -29,12 +29,11 @@ def tradeoff(frame: pd.DataFrame, title: str, score_label: str, path: Path) -> P
     # rows told apart by a parameter outside the Param. column: at its default they join the method's
     # plain series, away from it (e.g. an ablation) they get hollow markers in the method's colour
     frame = frame.assign(series=frame["variant"].where(~frame["variant_default"].astype(bool), ""))
-    for (method, variant), rows in frame.groupby(["method", "series"], sort=False):
+    for (method, series), rows in frame.groupby(["method", "series"], sort=False):
         colour = colours.setdefault(method, f"C{len(colours)}")
-        hollow = bool(variant)
         ax.errorbar(rows["time_median"], rows["score"], yerr=rows.apply(score_ci, axis=1), fmt="o", capsize=3,
-                    color=colour, mfc="none" if hollow else colour,
-                    label=f"{method} ({variant})" if variant else method)
+                    color=colour, mfc="none" if series else colour,
+                    label=f"{method} ({series})" if series else method)
         for _, r in rows.iterrows():
             text = r["param"].removesuffix(", " + r["variant"]) if r["variant"] else r["param"]
             if text not in ("--", r["variant"]):
