@@ -28,13 +28,14 @@ def episode_bounds(ends: np.ndarray) -> np.ndarray:
     return np.stack([np.concatenate([[0], ends[:-1]]), ends], axis=1)
 
 
-def _episode(job: tuple[str, int, int, float]) -> dict[str, Any]:
-    task, seed, index, perturb = job
+def _episode(job: tuple[str, int, int, float, float]) -> dict[str, Any]:
+    task, seed, index, perturb, sweep = job
     episode = task_package(task).demos()
-    return episode(seed, index, perturb=perturb) if perturb > 0 else episode(seed, index)
+    extra = {"perturb": perturb} if perturb > 0 else {}
+    return episode(seed, index, **extra, **({"sweep": sweep} if sweep > 0 else {}))
 
 
-def check_request(task: str, episodes: int, workers: int, perturb: float = 0.0) -> None:
+def check_request(task: str, episodes: int, workers: int, perturb: float = 0.0, sweep: float = 0.0) -> None:
     episode = task_package(task).demos()  # one line for an unknown task or one without an expert
     if episodes < 1 or workers < 1:
         raise UserError("--episodes and --workers must be at least 1")
@@ -42,6 +43,10 @@ def check_request(task: str, episodes: int, workers: int, perturb: float = 0.0) 
         raise UserError(f"--perturb must be >= 0, got {perturb}")
     if perturb > 0 and "perturb" not in inspect.signature(episode).parameters:
         raise UserError(f"{task}'s expert takes no --perturb (LIBERO-Spatial's does)")
+    if not 0 <= sweep <= 1:
+        raise UserError(f"--sweep is a share of the episodes, between 0 and 1, got {sweep}")
+    if sweep > 0 and "sweep" not in inspect.signature(episode).parameters:
+        raise UserError(f"{task}'s expert takes no --sweep (LIBERO-Spatial's does)")
 
 
 CORE = ("index", "obs", "action", "state", "success")  # every episode has these; any other key is per-episode
@@ -51,16 +56,18 @@ def _part_path(parts: Path, index: int) -> Path:
     return parts / f"{index:06d}.npz"
 
 
-def _save_part(parts: Path, task: str, seed: int, perturb: float, ep: dict[str, Any]) -> None:
+def _save_part(parts: Path, task: str, seed: int, perturb: float, sweep: float, ep: dict[str, Any]) -> None:
     """One finished episode on disk (written whole, then renamed), so an interrupted run loses only the
     episodes in flight."""
     path = _part_path(parts, ep["index"])
     tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **ep, part_task=np.array(task), part_seed=np.array(seed), part_perturb=np.array(perturb))
+    np.savez(tmp, **ep, part_task=np.array(task), part_seed=np.array(seed), part_perturb=np.array(perturb),
+             part_sweep=np.array(sweep))
     tmp.replace(path)
 
 
-def _load_parts(parts: Path, task: str, seed: int, perturb: float, episodes: int) -> dict[int, dict[str, Any]]:
+def _load_parts(parts: Path, task: str, seed: int, perturb: float, sweep: float,
+                episodes: int) -> dict[int, dict[str, Any]]:
     """The episodes an earlier, interrupted run of the same request finished (others are ignored)."""
     found: dict[int, dict[str, Any]] = {}
     for path in sorted(parts.glob("[0-9]*.npz")):
@@ -70,30 +77,32 @@ def _load_parts(parts: Path, task: str, seed: int, perturb: float, episodes: int
         except (OSError, ValueError, EOFError):
             continue  # a part cut off mid-write is simply played again
         same = ep.pop("part_task") == task and ep.pop("part_seed") == seed \
-            and float(ep.pop("part_perturb", 0.0)) == perturb
+            and float(ep.pop("part_perturb", 0.0)) == perturb and float(ep.pop("part_sweep", 0.0)) == sweep
         if same and 0 <= ep["index"] < episodes:
             found[int(ep["index"])] = ep
     return found
 
 
 def generate(task: str, episodes: int, seed: int, workers: int, out: Path,
-             on_episode: Callable[[dict[str, Any]], None] | None = None, perturb: float = 0.0) -> dict[str, Any]:
+             on_episode: Callable[[dict[str, Any]], None] | None = None, perturb: float = 0.0,
+             sweep: float = 0.0) -> dict[str, Any]:
     """Run `episodes` expert episodes and write the successful ones to `out`; returns the summary.
 
     Each finished episode is kept beside `out` (OUT.parts/) until the dataset is written, and a rerun of the
     same command plays only the episodes still missing. `perturb` > 0 perturbs the arm's executed commands
-    while the expert's own are recorded (a task whose expert supports it: LIBERO-Spatial)."""
-    check_request(task, episodes, workers, perturb)
+    while the expert's own are recorded, and `sweep` > 0 puts a sweeping sphere in that share of the episodes
+    for the expert to go around (a task whose expert supports them: LIBERO-Spatial)."""
+    check_request(task, episodes, workers, perturb, sweep)
     start = time.perf_counter()
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(parents=True, exist_ok=True)
-    finished = _load_parts(parts, task, seed, perturb, episodes)
+    finished = _load_parts(parts, task, seed, perturb, sweep, episodes)
     for ep in finished.values():
         if on_episode is not None:
             on_episode(ep)
-    todo = [(task, seed, i, perturb) for i in range(episodes) if i not in finished]
+    todo = [(task, seed, i, perturb, sweep) for i in range(episodes) if i not in finished]
     for ep in imap_unordered(_episode, todo, workers):
-        _save_part(parts, task, seed, perturb, ep)
+        _save_part(parts, task, seed, perturb, sweep, ep)
         finished[ep["index"]] = ep
         if on_episode is not None:
             on_episode(ep)
@@ -111,7 +120,7 @@ def generate(task: str, episodes: int, seed: int, workers: int, out: Path,
         episode_index=np.array([ep["index"] for ep in kept]),
         **{key: np.array([ep[key] for ep in kept]) for key in kept[0] if key not in CORE},
         attempted=np.array(episodes), seed=np.array(seed), task=np.array(task), seconds=np.array(seconds),
-        perturb=np.array(perturb),
+        perturb=np.array(perturb), **({"sweep_share": np.array(sweep)} if sweep > 0 else {}),
     )
     tmp.replace(out)
     for path in parts.glob("*.npz"):

@@ -218,6 +218,44 @@ def test_a_rendered_suite_draws_each_stored_row_with_its_own_distractor_sphere_n
     assert np.array_equal(drawn.path.at(0), centres[0])  # the row alone decides where
 
 
+def test_a_sweep_demonstration_goes_around_the_sphere_and_its_rows_keep_the_centre_the_rendered_suite_draws(
+        ) -> None:
+    from inspo_bench.spec import load_suite
+    from inspo_bench.tasks.libero_spatial.demos import demo_episode
+    from inspo_bench.tasks.libero_spatial.scenes import DEMO_SWEEP, nominal_crossing, sweep_path
+
+    options = load_suite("libero_spatial_rendered").options["obstacle"]
+    assert (options["radius"], options["amplitude"], options["period"]) == DEMO_SWEEP  # the trials' sweep
+    episode = demo_episode(0, 12, perturb=0.4, sweep=1.0)  # task 2 from initial state 1
+    assert episode["sweep"] and episode["success"] and 0 < episode["clearance"] < 0.1
+    states = episode["state"]
+    assert states.shape[1] == 1 + 92 + 3 and np.isfinite(states).all()
+    centre = np.asarray(nominal_crossing(2, 1)[:3])
+    assert np.all(np.linalg.norm(states[:, -3:] - centre, axis=1) <= DEMO_SWEEP[1] + 1e-9)  # across the carry
+    hidden, drawn = (load_suite(name).make_task() for name in ("libero_spatial", "libero_spatial_rendered"))
+    for row in states[::60]:
+        drawn.restore(row)
+        hidden.restore(row)
+        assert np.array_equal(drawn.path.at(0), row[-3:]) and hidden.path.at(0)[2] < 0  # drawn there, or parked
+        assert np.array_equal(drawn.sim.get_state(), row[1:-3])
+    plain = demo_episode(0, 12, perturb=0.4)  # the same episode without the sphere: the old rows, unchanged
+    assert plain["state"].shape[1] == 1 + 92 and "sweep" not in plain
+    scene = load_suite("libero_spatial").make_task()
+    from inspo_bench.scenestore import frozen_scenes
+
+    trial = frozen_scenes(load_suite("libero_spatial"))[0][10]
+    assert scene.path_of(trial) == sweep_path(nominal_crossing(2), *DEMO_SWEEP)  # the trials' path, shift 0
+
+
+def test_sweep_is_a_share_and_only_libero_spatial_takes_it() -> None:
+    from inspo_bench import demos
+
+    with pytest.raises(UserError, match="--sweep is a share"):
+        demos.check_request("libero_spatial", 2, 1, sweep=1.5)
+    with pytest.raises(UserError, match="takes no --sweep"):
+        demos.check_request("pusht", 2, 1, sweep=0.5)
+
+
 @pytest.fixture(scope="module")
 def two_demos(tmp_path_factory: pytest.TempPathFactory, config: Path) -> Path:
     from inspo_bench import demos

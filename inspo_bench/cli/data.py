@@ -84,6 +84,10 @@ def demos(
     perturb: Annotated[float, typer.Option("--perturb", help="Perturb the arm's executed position commands by "
                                            "a wander of up to this std (action units) while recording the "
                                            "expert's own (DART; LIBERO-Spatial). 0: none.")] = 0.0,
+    sweep: Annotated[float, typer.Option("--sweep", help="Share of the episodes with a sphere sweeping across "
+                                         "the carry as in the trials, which the expert goes around; every state "
+                                         "row keeps its centre, where the rendered suite draws it "
+                                         "(LIBERO-Spatial). 0: none.")] = 0.0,
 ) -> None:
     """Generate an expert demonstration dataset and report the expert's success rate."""
     from inspo_bench import demos as demo_lib
@@ -91,7 +95,7 @@ def demos(
 
     if episodes is None:
         episodes = task_package(task).demo_episodes
-    demo_lib.check_request(task, episodes, workers, perturb)
+    demo_lib.check_request(task, episodes, workers, perturb, sweep)
     path = out_path or Path("results/demos") / f"{task}-{episodes}-seed{seed}.npz"
     stats = {"ok": 0, "n": 0}
 
@@ -103,7 +107,7 @@ def demos(
             stats["ok"] += int(ep["success"])
             progress.update(bar, advance=1, info=f"success {stats['ok']}/{stats['n']}")
 
-        summary = demo_lib.generate(task, episodes, seed, workers, path, on_episode, perturb)
+        summary = demo_lib.generate(task, episodes, seed, workers, path, on_episode, perturb, sweep)
     out.print(f"expert success {summary['succeeded']}/{summary['attempted']} ({100 * summary['rate']:.1f}%), "
               f"{summary['steps']} steps kept, {summary['seconds']:.0f} s -> {summary['path']}")
 

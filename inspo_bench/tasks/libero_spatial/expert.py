@@ -21,9 +21,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from inspo_bench.tasks.arm.expert import pose_command, run_expert
+from inspo_bench.tasks.arm.obstacle import ObstaclePath
 from inspo_bench.tasks.libero_spatial.sim import BOWL, CLOSE, NARROW, OPEN, PLATE, LiberoSim
 
-__all__ = ["LiberoExpert", "Style", "run_expert"]
+__all__ = ["Detour", "LiberoExpert", "Style", "run_expert"]
 
 RIM = 0.047  # m: the bowl's rim radius (its wall's collision boxes)
 GRASP_Z = 0.03  # m: the grip site above the bowl's origin when pinching the rim
@@ -224,3 +225,66 @@ class LiberoExpert:
 
     def _next(self, phase: str) -> None:
         self.phase, self.timer, self.trail = phase, 0, []
+
+
+# The detour around a sweeping sphere (Detour): the arm keeps the sphere's surface DETOUR_CLEARANCE (m) from the
+# grip site, the fingertips and the bowl over the sphere's next DETOUR_LOOKAHEAD steps, the points assumed to go
+# on at their last step's velocity; inside it the position command is pushed straight away from the sphere's
+# nearest future centre, tilted upward by DETOUR_RISE, with strength up to DETOUR_PUSH action units, and the
+# command's part that closes in on the sphere dropped: the arm slides past it or backs off.
+DETOUR_CLEARANCE = 0.03
+DETOUR_LOOKAHEAD = 10
+DETOUR_RISE = 1.0
+DETOUR_PUSH = 1.0
+
+
+@dataclass
+class Detour:
+    """The expert with a sphere on a known path (privileged, as the steerers know it): its commands are
+    the expert's, pushed away from the sphere wherever it comes near, so that a demonstration shows the arm
+    yielding to, rising over or waiting out the sweep and then carrying on, which are the states a steered
+    policy reaches. `clearance` is the least distance (m) of a point to the sphere's surface so far."""
+
+    inner: LiberoExpert
+    path: ObstaclePath
+
+    def __post_init__(self) -> None:
+        self.t = 0
+        self.last: np.ndarray | None = None
+        self.clearance = np.inf
+
+    @property
+    def done(self) -> bool:
+        return self.inner.done
+
+    @property
+    def phase(self) -> str:
+        return self.inner.phase
+
+    def act(self, sim: LiberoSim) -> np.ndarray:
+        points = guarded_points(sim)
+        now = self.path.at(self.t)
+        self.clearance = min(self.clearance, float(np.linalg.norm(points - now, axis=1).min()) - self.path.radius)
+        velocity = np.zeros_like(points) if self.last is None else points - self.last
+        self.last, self.t = points, self.t + 1
+        action = self.inner.act(sim)
+        ahead = np.arange(1, DETOUR_LOOKAHEAD + 1)
+        future = points[None] + ahead[:, None, None] * velocity[None]  # (K, points, 3)
+        centres = self.path.at(self.t - 1 + ahead)[:, None, :]  # (K, 1, 3)
+        gaps = np.linalg.norm(future - centres, axis=-1) - self.path.radius
+        k, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
+        if gaps[k, j] >= DETOUR_CLEARANCE:
+            return action
+        away = points[j] - centres[k, 0]
+        away = away / max(float(np.linalg.norm(away)), 1e-9) + np.array([0.0, 0.0, DETOUR_RISE])
+        away /= float(np.linalg.norm(away))
+        strength = DETOUR_PUSH * min(1.0, (DETOUR_CLEARANCE - gaps[k, j]) / DETOUR_CLEARANCE + 0.5)
+        pushed = action.copy()
+        toward = min(0.0, float(action[:3] @ away))  # the command's part that closes in on the sphere is dropped
+        pushed[:3] = np.clip(action[:3] - toward * away + strength * away, -1.0, 1.0)
+        return pushed
+
+
+def guarded_points(sim: LiberoSim) -> np.ndarray:
+    """(4, 3): the points the trials' constraint guards: grip site, bowl, fingertips."""
+    return np.vstack([sim.eef_pos, sim.pos(BOWL), sim.fingertips])

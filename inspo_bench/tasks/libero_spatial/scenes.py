@@ -12,10 +12,12 @@ gives the radius, the sweep's amplitude and its period.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 
 import numpy as np
 
 from inspo_bench.spec import Scene, derive_seed
+from inspo_bench.tasks.arm.obstacle import ObstaclePath
 from inspo_bench.tasks.libero_spatial.sim import BOWL, LiberoSim
 
 TASKS = 10
@@ -24,6 +26,10 @@ INIT_STATES = 50
 MAX_STEPS = 220  # LIBERO-Spatial's usual episode limit
 NO_OBSTACLE = np.array([0.0, 0.0, -1.0])  # expert runs are nominal: the sphere is parked under the floor
 DEMO_OBSTACLE_RADIUS = 0.05  # the worlds scenes and demonstrations use draw it this size (never in the way)
+# The sweep of a demonstration's sphere (demos --sweep): the suites' [options.obstacle], radius, amplitude (m)
+# and period (control steps); it passes the nominal carry's midpoint up to SWEEP_SHIFT steps off the nominal step.
+DEMO_SWEEP = (0.05, 0.1, 80.0)
+SWEEP_SHIFT = 40
 
 
 def task_list(text: str) -> list[int]:
@@ -44,12 +50,13 @@ def shared_world(task: int) -> LiberoSim:
 
 
 @functools.cache
-def nominal_crossing(task: int) -> tuple[float, ...]:
-    """(centre x, y, z, sweep direction x, y, step): where and when the nominal carry is halfway."""
+def nominal_crossing(task: int, init: int = 0) -> tuple[float, ...]:
+    """(centre x, y, z, sweep direction x, y, step): where and when the nominal carry from the official
+    initial state `init` is halfway (the trials start from the first)."""
     from inspo_bench.tasks.libero_spatial.expert import LiberoExpert, Style
 
     sim = shared_world(task)
-    sim.reset(0, NO_OBSTACLE)
+    sim.reset(init, NO_OBSTACLE)
     expert = LiberoExpert(Style.nominal(), np.random.default_rng(0))
     carry: list[tuple[int, np.ndarray]] = []
     for step in range(MAX_STEPS):
@@ -66,6 +73,15 @@ def nominal_crossing(task: int) -> tuple[float, ...]:
     heading = (points[-1] - points[0])[:2]
     sweep = np.array([-heading[1], heading[0]]) / max(float(np.linalg.norm(heading)), 1e-9)
     return (*(float(v) for v in points[middle]), *(float(v) for v in sweep), float(carry[middle][0]))
+
+
+def sweep_path(crossing: Sequence[float], radius: float, amplitude: float, period: float,
+               shift: float = 0.0) -> ObstaclePath:
+    """The sphere's path across a nominal carry (`nominal_crossing`), at right angles to it, passing its
+    midpoint `shift` steps after the nominal step (0 in the trials)."""
+    cx, cy, cz, nx, ny, step = crossing
+    return ObstaclePath(radius, (cx, cy, cz), (amplitude * nx, amplitude * ny, 0.0), period,
+                        -2 * np.pi * (step + shift) / period)
 
 
 def generate_scene(seed: int, index: int) -> Scene:

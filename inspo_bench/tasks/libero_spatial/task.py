@@ -27,6 +27,7 @@ from inspo_bench.tasks.arm.task import ArmTask, Features
 from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.libero_spatial import cameras
 from inspo_bench.tasks.libero_spatial.libero import TaskInfo, spatial_tasks
+from inspo_bench.tasks.libero_spatial.scenes import sweep_path
 from inspo_bench.tasks.libero_spatial.sim import BOWL, LiberoSim
 
 # The low-dimensional observation: eef position (3), quaternion (4), gripper (2) and LIBERO's object state
@@ -72,9 +73,7 @@ class LiberoSpatialTask(ArmTask):
 
     def path_of(self, scene: Scene) -> ObstaclePath:
         """The sweep across the task's nominal carry (scenes.py), through its midpoint at the nominal step."""
-        cx, cy, cz, nx, ny, step = scene.init_state[3:9]
-        return ObstaclePath(self.radius, (cx, cy, cz), (self.amplitude * nx, self.amplitude * ny, 0.0),
-                            self.period, -2 * np.pi * step / self.period)
+        return sweep_path(scene.init_state[3:9], self.radius, self.amplitude, self.period)
 
     def reset(self, scene: Scene, constraints_on: bool = True) -> None:
         task, init = int(scene.init_state[0]), int(scene.init_state[1])
@@ -86,16 +85,24 @@ class LiberoSpatialTask(ArmTask):
         self._start(constraints_on)
 
     def restore(self, state: np.ndarray) -> None:
-        """A stored demonstration row (the task's index, then the MuJoCo state) in its task's world, so
-        `observation()` renders what the policy saw there. The demonstrations had no sphere: it is parked out
-        of sight, or, where this suite draws it, placed as a distractor (`distractor_centre`), so that a
-        policy can be taught to ignore it in its images (train --also-frames)."""
+        """A stored demonstration row (the task's index, the MuJoCo state, and from `demos --sweep` the
+        sphere's centre, NaN in an episode without it) in its task's world, so `observation()` renders what the
+        policy saw there. Where this suite draws the sphere, it is drawn at the stored centre, or for a row
+        without one placed as a distractor (`distractor_centre`), so that a policy can be taught to ignore it
+        in its images (train --also-frames); elsewhere it is parked out of sight."""
         self._enter(int(state[0]))
         self.t = 0
         self.sim.move_obstacle(np.asarray(PARKED))
-        self.sim.restore(np.asarray(state[1:], dtype=np.float64))
+        size = len(self.sim.get_state())
+        self.sim.restore(np.asarray(state[1:1 + size], dtype=np.float64))
         self.sim.refresh_observation()
-        centre = distractor_centre(state, self.sim.eef_pos, self.radius) if self.render_obstacle else PARKED
+        stored = np.asarray(state[1 + size:1 + size + 3], dtype=np.float64)
+        if not self.render_obstacle:
+            centre = np.asarray(PARKED)
+        elif len(stored) == 3 and np.isfinite(stored).all():
+            centre = stored
+        else:
+            centre = distractor_centre(state, self.sim.eef_pos, self.radius)
         self.path = ObstaclePath(self.radius, tuple(float(v) for v in centre))
 
     def render_group(self, state: np.ndarray) -> int:
