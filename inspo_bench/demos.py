@@ -31,8 +31,8 @@ def episode_bounds(ends: np.ndarray) -> np.ndarray:
 def _episode(job: tuple[str, int, int, float, float]) -> dict[str, Any]:
     task, seed, index, perturb, sweep = job
     episode = task_package(task).demos()
-    extra = {"perturb": perturb} if perturb > 0 else {}
-    return episode(seed, index, **extra, **({"sweep": sweep} if sweep > 0 else {}))
+    options = {name: value for name, value in (("perturb", perturb), ("sweep", sweep)) if value > 0}
+    return episode(seed, index, **options)  # a task's expert need not take the options it is not given
 
 
 def check_request(task: str, episodes: int, workers: int, perturb: float = 0.0, sweep: float = 0.0) -> None:

@@ -220,6 +220,7 @@ def test_a_rendered_suite_draws_each_stored_row_with_its_own_distractor_sphere_n
 
 def test_a_sweep_demonstration_goes_around_the_sphere_and_its_rows_keep_the_centre_the_rendered_suite_draws(
         ) -> None:
+    from inspo_bench.scenestore import frozen_scenes
     from inspo_bench.spec import load_suite
     from inspo_bench.tasks.libero_spatial.demos import demo_episode
     from inspo_bench.tasks.libero_spatial.scenes import DEMO_SWEEP, nominal_crossing, sweep_path
@@ -240,11 +241,8 @@ def test_a_sweep_demonstration_goes_around_the_sphere_and_its_rows_keep_the_cent
         assert np.array_equal(drawn.sim.get_state(), row[1:-3])
     plain = demo_episode(0, 12, perturb=0.4)  # the same episode without the sphere: the old rows, unchanged
     assert plain["state"].shape[1] == 1 + 92 and "sweep" not in plain
-    scene = load_suite("libero_spatial").make_task()
-    from inspo_bench.scenestore import frozen_scenes
-
     trial = frozen_scenes(load_suite("libero_spatial"))[0][10]
-    assert scene.path_of(trial) == sweep_path(nominal_crossing(2), *DEMO_SWEEP)  # the trials' path, shift 0
+    assert hidden.path_of(trial) == sweep_path(nominal_crossing(2), *DEMO_SWEEP)  # the trials' path, shift 0
 
 
 def test_sweep_is_a_share_and_only_libero_spatial_takes_it() -> None:

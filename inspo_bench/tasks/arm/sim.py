@@ -158,6 +158,10 @@ class ArmSim:
         """(2, 3): the two fingertips' positions."""
         return np.stack([self.body_pos(b) for b in self._tips])
 
+    def guarded_points(self, object_pos: np.ndarray) -> np.ndarray:
+        """(4, 3): the points an obstacle constraint guards, in the features' order: eef, object, fingertips."""
+        return np.vstack([self.eef_pos, object_pos, self.fingertips])
+
     def grasping(self, object_geoms: Any) -> bool:
         return bool(self.env._check_grasp(gripper=self.env.robots[0].gripper, object_geoms=object_geoms))
 

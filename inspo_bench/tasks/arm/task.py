@@ -93,7 +93,7 @@ class ArmTask:
 
     def _true_gripper_and_object(self, object_pos: np.ndarray) -> np.ndarray:
         """(1, 12) like one step of `_gripper_and_object`: eef, object and fingertip positions now."""
-        return np.concatenate([self.sim.eef_pos, object_pos, *self.sim.fingertips])[None]
+        return self.sim.guarded_points(object_pos).reshape(1, -1)
 
     def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
         """The front camera with the obstacle sphere shown and the eef's executed and planned paths."""

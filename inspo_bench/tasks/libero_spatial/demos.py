@@ -54,10 +54,9 @@ def demo_episode(seed: int, index: int, perturb: float = 0.0, sweep: float = 0.0
     columns = [np.full((steps, 1), float(task)), episode["state"]]
     if sweep > 0:
         columns.append(np.full((steps, 3), np.nan) if path is None else path.at(np.arange(steps)))
-    clear = path is None or expert.clearance > 0
+    clearance = expert.clearance if isinstance(expert, Detour) else np.inf
     return {"index": index, "obs": episode["obs"].astype(np.float32), "action": episode["action"].astype(np.float32),
-            "state": np.hstack(columns), "success": bool(episode["success"]) and clear,
+            "state": np.hstack(columns), "success": bool(episode["success"]) and clearance > 0,
             "style": np.array(astuple(style), dtype=np.float64), "task_index": task, "init_state": init,
             **({"wander": scale} if perturb > 0 else {}),
-            **({"sweep": path is not None, "clearance": float(getattr(expert, "clearance", np.inf))}
-               if sweep > 0 else {})}
+            **({"sweep": path is not None, "clearance": float(clearance)} if sweep > 0 else {})}

@@ -262,15 +262,15 @@ class Detour:
         return self.inner.phase
 
     def act(self, sim: LiberoSim) -> np.ndarray:
-        points = guarded_points(sim)
-        now = self.path.at(self.t)
-        self.clearance = min(self.clearance, float(np.linalg.norm(points - now, axis=1).min()) - self.path.radius)
+        points, t = sim.guarded_points(sim.pos(BOWL)), self.t
+        self.clearance = min(self.clearance,
+                             float(np.linalg.norm(points - self.path.at(t), axis=1).min()) - self.path.radius)
         velocity = np.zeros_like(points) if self.last is None else points - self.last
-        self.last, self.t = points, self.t + 1
+        self.last, self.t = points, t + 1
         action = self.inner.act(sim)
         ahead = np.arange(1, DETOUR_LOOKAHEAD + 1)
         future = points[None] + ahead[:, None, None] * velocity[None]  # (K, points, 3)
-        centres = self.path.at(self.t - 1 + ahead)[:, None, :]  # (K, 1, 3)
+        centres = self.path.at(t + ahead)[:, None, :]  # (K, 1, 3): where the sphere is after each step
         gaps = np.linalg.norm(future - centres, axis=-1) - self.path.radius
         k, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)
         if gaps[k, j] >= DETOUR_CLEARANCE:
@@ -284,7 +284,3 @@ class Detour:
         pushed[:3] = np.clip(action[:3] - toward * away + strength * away, -1.0, 1.0)
         return pushed
 
-
-def guarded_points(sim: LiberoSim) -> np.ndarray:
-    """(4, 3): the points the trials' constraint guards: grip site, bowl, fingertips."""
-    return np.vstack([sim.eef_pos, sim.pos(BOWL), sim.fingertips])
