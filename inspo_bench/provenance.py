@@ -37,15 +37,30 @@ def versions() -> dict[str, str]:
 
 
 def cpu_model() -> str:
-    """The processor's model name: rows are exact within one CPU kind, not across kinds (README, "Machines")."""
+    """The processor's kind: rows are exact within one CPU kind, not across kinds (README, "Machines")."""
     try:
         with open("/proc/cpuinfo") as handle:
-            for line in handle:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
+            described = describe_cpu(handle.read())
     except OSError:
-        pass
-    return platform.processor() or "unknown"
+        described = None
+    return described or platform.processor() or "unknown"
+
+
+def describe_cpu(cpuinfo: str) -> str | None:
+    """Model name, family/model numbers and widest vector extension of the first processor in a
+    /proc/cpuinfo text: virtual machines report a bare "AMD EPYC" for generations whose kernels differ."""
+    fields: dict[str, str] = {}
+    for line in cpuinfo.split("\n\n", 1)[0].splitlines():
+        key, _, value = line.partition(":")
+        fields.setdefault(key.strip(), value.strip())
+    if "model name" not in fields:
+        return None
+    flags = set(fields.get("flags", "").split())
+    vector = next((name for flag, name in (("amx_tile", "AMX"), ("avx512f", "AVX-512"), ("avx2", "AVX2"))
+                   if flag in flags), None)
+    details = [f"family {fields['cpu family']} model {fields['model']}"] if "cpu family" in fields else []
+    details += [vector] if vector else []
+    return fields["model name"] + (f" [{', '.join(details)}]" if details else "")
 
 
 def host() -> str:

@@ -10,7 +10,7 @@ import pytest
 from rows import assert_rows_equal
 from sqlalchemy import create_engine, text
 
-from inspo_bench import runs
+from inspo_bench import provenance, runs
 
 TOY = "doubles:toy_policy"
 
@@ -33,6 +33,16 @@ def test_run_writes_one_row_per_episode_and_resumes(cli, isolated: Path) -> None
     assert _rows(isolated / "test.db", "select count(*), count(distinct scene_index) from episodes") == [(3, 3)]
     runs = _rows(isolated / "test.db", "select steerer, policy, status, git_rev, versions, host from runs")
     assert len(runs) == 1 and runs[0][2] == "finished" and "torch" in runs[0][4]
+
+
+def test_the_recorded_host_tells_apart_cpu_kinds_that_share_a_model_name() -> None:
+    def cpuinfo(family: int, flags: str) -> str:
+        block = f"processor\t: {{}}\nvendor_id\t: AuthenticAMD\ncpu family\t: {family}\nmodel\t\t: 49\n" \
+                f"model name\t: AMD EPYC\nflags\t\t: fpu sse2 {flags}\n"
+        return "\n".join(block.format(i) for i in range(2))
+    older, newer = provenance.describe_cpu(cpuinfo(23, "avx2")), provenance.describe_cpu(cpuinfo(26, "avx2 avx512f"))
+    assert older == "AMD EPYC [family 23 model 49, AVX2]" and newer == "AMD EPYC [family 26 model 49, AVX-512]"
+    assert provenance.describe_cpu("processor\t: 0\nBogoMIPS\t: 50.00\n") is None  # no model name: falls back
 
 
 def test_process_pool_gives_the_same_episodes_as_serial(cli, isolated: Path) -> None:
