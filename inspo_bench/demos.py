@@ -28,11 +28,18 @@ def episode_bounds(ends: np.ndarray) -> np.ndarray:
     return np.stack([np.concatenate([[0], ends[:-1]]), ends], axis=1)
 
 
-def _episode(job: tuple[str, int, int, float, float]) -> dict[str, Any]:
-    task, seed, index, perturb, sweep = job
+Options = dict[str, float]  # the expert's options by name (perturb, sweep); 0 means off
+
+
+def _options(perturb: float, sweep: float) -> Options:
+    return {"perturb": perturb, "sweep": sweep}
+
+
+def _episode(job: tuple[str, int, int, Options]) -> dict[str, Any]:
+    task, seed, index, options = job
     episode = task_package(task).demos()
-    options = {name: value for name, value in (("perturb", perturb), ("sweep", sweep)) if value > 0}
-    return episode(seed, index, **options)  # a task's expert need not take the options it is not given
+    given = {name: value for name, value in options.items() if value > 0}
+    return episode(seed, index, **given)  # a task's expert need not take the options it is not given
 
 
 def check_request(task: str, episodes: int, workers: int, perturb: float = 0.0, sweep: float = 0.0) -> None:
@@ -41,12 +48,12 @@ def check_request(task: str, episodes: int, workers: int, perturb: float = 0.0, 
         raise UserError("--episodes and --workers must be at least 1")
     if not perturb >= 0:
         raise UserError(f"--perturb must be >= 0, got {perturb}")
-    if perturb > 0 and "perturb" not in inspect.signature(episode).parameters:
-        raise UserError(f"{task}'s expert takes no --perturb (LIBERO-Spatial's does)")
     if not 0 <= sweep <= 1:
         raise UserError(f"--sweep is a share of the episodes, between 0 and 1, got {sweep}")
-    if sweep > 0 and "sweep" not in inspect.signature(episode).parameters:
-        raise UserError(f"{task}'s expert takes no --sweep (LIBERO-Spatial's does)")
+    takes = inspect.signature(episode).parameters
+    for name, value in _options(perturb, sweep).items():
+        if value > 0 and name not in takes:
+            raise UserError(f"{task}'s expert takes no --{name} (LIBERO-Spatial's does)")
 
 
 CORE = ("index", "obs", "action", "state", "success")  # every episode has these; any other key is per-episode
@@ -56,18 +63,17 @@ def _part_path(parts: Path, index: int) -> Path:
     return parts / f"{index:06d}.npz"
 
 
-def _save_part(parts: Path, task: str, seed: int, perturb: float, sweep: float, ep: dict[str, Any]) -> None:
+def _save_part(parts: Path, task: str, seed: int, options: Options, ep: dict[str, Any]) -> None:
     """One finished episode on disk (written whole, then renamed), so an interrupted run loses only the
     episodes in flight."""
     path = _part_path(parts, ep["index"])
     tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **ep, part_task=np.array(task), part_seed=np.array(seed), part_perturb=np.array(perturb),
-             part_sweep=np.array(sweep))
+    np.savez(tmp, **ep, part_task=np.array(task), part_seed=np.array(seed),
+             **{f"part_{name}": np.array(value) for name, value in options.items()})
     tmp.replace(path)
 
 
-def _load_parts(parts: Path, task: str, seed: int, perturb: float, sweep: float,
-                episodes: int) -> dict[int, dict[str, Any]]:
+def _load_parts(parts: Path, task: str, seed: int, options: Options, episodes: int) -> dict[int, dict[str, Any]]:
     """The episodes an earlier, interrupted run of the same request finished (others are ignored)."""
     found: dict[int, dict[str, Any]] = {}
     for path in sorted(parts.glob("[0-9]*.npz")):
@@ -76,8 +82,8 @@ def _load_parts(parts: Path, task: str, seed: int, perturb: float, sweep: float,
                 ep = {key: data[key] if data[key].ndim else data[key].item() for key in data.files}
         except (OSError, ValueError, EOFError):
             continue  # a part cut off mid-write is simply played again
-        same = ep.pop("part_task") == task and ep.pop("part_seed") == seed \
-            and float(ep.pop("part_perturb", 0.0)) == perturb and float(ep.pop("part_sweep", 0.0)) == sweep
+        recorded = {name: float(ep.pop(f"part_{name}", 0.0)) for name in options}  # a part from before an option: 0
+        same = ep.pop("part_task") == task and ep.pop("part_seed") == seed and recorded == options
         if same and 0 <= ep["index"] < episodes:
             found[int(ep["index"])] = ep
     return found
@@ -96,13 +102,14 @@ def generate(task: str, episodes: int, seed: int, workers: int, out: Path,
     start = time.perf_counter()
     parts = out.with_name(out.name + ".parts")
     parts.mkdir(parents=True, exist_ok=True)
-    finished = _load_parts(parts, task, seed, perturb, sweep, episodes)
+    options = _options(perturb, sweep)
+    finished = _load_parts(parts, task, seed, options, episodes)
     for ep in finished.values():
         if on_episode is not None:
             on_episode(ep)
-    todo = [(task, seed, i, perturb, sweep) for i in range(episodes) if i not in finished]
+    todo = [(task, seed, i, options) for i in range(episodes) if i not in finished]
     for ep in imap_unordered(_episode, todo, workers):
-        _save_part(parts, task, seed, perturb, sweep, ep)
+        _save_part(parts, task, seed, options, ep)
         finished[ep["index"]] = ep
         if on_episode is not None:
             on_episode(ep)

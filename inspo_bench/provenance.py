@@ -58,7 +58,8 @@ def describe_cpu(cpuinfo: str) -> str | None:
     flags = set(fields.get("flags", "").split())
     vector = next((name for flag, name in (("amx_tile", "AMX"), ("avx512f", "AVX-512"), ("avx2", "AVX2"))
                    if flag in flags), None)
-    details = [f"family {fields['cpu family']} model {fields['model']}"] if "cpu family" in fields else []
+    details = [f"family {fields['cpu family']} model {fields['model']}"] \
+        if "cpu family" in fields and "model" in fields else []
     details += [vector] if vector else []
     return fields["model name"] + (f" [{', '.join(details)}]" if details else "")
 
