@@ -17,7 +17,7 @@ from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
 from inspo_bench.steer.base import Plan, PlanContext, Steerer
 from inspo_bench.steer.cost import NonFiniteActions
-from inspo_bench.tasks.base import StepOutcome, Task
+from inspo_bench.tasks.base import Evading, HoldsAfter, StepOutcome, Task
 
 
 class EpisodeObserver(Protocol):
@@ -88,7 +88,8 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
                           execute=hz.execute, generator=generator,
                           bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit,
                           hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"),
-                          device=device)
+                          evasive=task.evasive_chunks(chunk_length) if isinstance(task, Evading) else None,
+                          hold_after=task.hold_after if isinstance(task, HoldsAfter) else None, device=device)
         tic = time.perf_counter()
         plan = steerer.plan(ctx)
         result.plan_s.append(time.perf_counter() - tic)

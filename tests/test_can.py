@@ -12,9 +12,12 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from inspo_bench.errors import UserError
+from inspo_bench.report.planning import BACKUP_KINDS
 from inspo_bench.spec import Scene, load_suite
+from inspo_bench.steer.base import PlanContext
+from inspo_bench.steer.inspo import EVADE, PARTICLE, UNVERIFIED, InspoSteerer
 from inspo_bench.tasks.arm import rollout
-from inspo_bench.tasks.arm.obstacle import SphereKeepOut
+from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
 from inspo_bench.tasks.arm.reach import ReachLimit, shoulder_of
 from inspo_bench.tasks.can.demos import demo_episode
 from inspo_bench.tasks.can.expert import GOAL_XY, CanExpert, Style, run_expert
@@ -244,3 +247,65 @@ def test_every_steerer_plans_a_can_step_with_the_obstacle_in_the_way(task: CanTa
     finally:
         task.path = load_suite("can").make_task().path
     assert plan.actions.shape[-1] == 7 and np.all(np.isfinite(plan.actions))
+
+
+class _StillPolicy:
+    """Test double: every noise gives the holding chunk (no move, gripper open), so no particle can steer."""
+
+    nfe, noise_shape = 1, (16, 7)
+
+    def encode(self, obs: object) -> torch.Tensor:
+        return torch.zeros(1, 1)
+
+    def sample(self, cond: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        chunk = 0.0 * noise
+        chunk[..., 6] = -1.0
+        return chunk
+
+
+def _incoming(task: CanTask, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sphere that arrives at the gripper from 20 cm in +x, 16 steps from now, while the arm stands still."""
+    task.reset(SCENE)
+    eef = task.sim.eef_pos
+    monkeypatch.setattr(task, "path", ObstaclePath(0.06, tuple(eef), (0.2, 0.0, 0.0), 64.0, math.pi / 2))
+
+
+def _plays_safely(task: CanTask, chunk: np.ndarray, steps: int = 16) -> bool:
+    return not any(task.step(action).violated for action in chunk[:steps])
+
+
+def test_evasive_backup_runs_when_holding_would_meet_the_sphere(task: CanTask, monkeypatch) -> None:
+    """Holding still is judged (by the rollout model) and found (in MuJoCo) to meet the incoming sphere;
+    INSPO's verified backup then runs the task's first feasible evasive chunk, which clears it in MuJoCo."""
+    _incoming(task, monkeypatch)
+    ctx = PlanContext(_StillPolicy(), {}, task.predictor(), task.constraints, 0.01, 8,
+                      torch.Generator().manual_seed(0), (-1.0, 1.0), hold=task.holding_chunk(16),
+                      evasive=task.evasive_chunks(16), hold_after=task.hold_after)
+    assert ctx.evasive.shape == (24, 16, 7) and np.all(np.abs(ctx.evasive) <= 1.0)
+    plan = InspoSteerer(np=4, kmin=1, kmax=2, feasible_on="chunk").plan(ctx)
+    assert plan.info["n_feasible"] == 0 and plan.info["backup"] == EVADE and plan.info["feasible"]
+    assert BACKUP_KINDS[plan.info["backup"]].endswith("evaded")
+    assert _plays_safely(task, plan.actions)
+    _incoming(task, monkeypatch)
+    assert not _plays_safely(task, task.holding_chunk(16))
+    off = InspoSteerer(np=4, kmin=1, kmax=2, feasible_on="chunk", evade="off").plan(ctx)
+    assert off.info["backup"] == UNVERIFIED
+
+
+def test_terminal_check_turns_down_a_chunk_that_ends_in_the_sphere_path(task: CanTask, monkeypatch) -> None:
+    """The holding chunk is feasible for 8 steps but holding after it meets the sphere: `terminal = hold`
+    turns it down, `terminal = evade` accepts it with an evasive continuation, kept as the next backup."""
+    _incoming(task, monkeypatch)
+    ctx = PlanContext(_StillPolicy(), {}, task.predictor(), task.constraints, 0.01, 8,
+                      torch.Generator().manual_seed(0), (-1.0, 1.0), hold=task.holding_chunk(8),
+                      evasive=task.evasive_chunks(8), hold_after=task.hold_after)
+    short = _StillPolicy()
+    short.noise_shape = (8, 7)
+    ctx.policy = short
+    assert InspoSteerer(np=4, kmin=1, kmax=2).plan(ctx).info["backup"] == PARTICLE
+    held = InspoSteerer(np=4, kmin=1, kmax=2, terminal="hold").plan(ctx)
+    assert held.info["terminal_rejected"] > 0 and held.info["backup"] != PARTICLE
+    steerer = InspoSteerer(np=4, kmin=1, kmax=2, terminal="evade")
+    evaded = steerer.plan(ctx)
+    assert evaded.info["backup"] == PARTICLE and evaded.info["terminal_rejected"] == 0
+    assert steerer.previous is not None and len(steerer.previous) == 16  # the chunk and its evasive tail

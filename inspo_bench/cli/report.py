@@ -203,12 +203,13 @@ def _planner_records(episodes: list) -> None:
     totals = plan_summary(e.extra for e in done)
     out.print(f"control steps {totals['control_steps']}: no feasible particle {totals['no_feasible']}, "
               f"ran the previous plan {totals['backup_previous']}, the holding chunk {totals['backup_hold']}, "
-              f"an unverified fallback {totals['unverified']}; some particle non-finite {totals['nonfinite_steps']}, "
-              f"held back {totals['held_steps']}",
+              f"an evasive chunk {totals['backup_evade']}, an unverified fallback {totals['unverified']}; "
+              f"some particle non-finite {totals['nonfinite_steps']}, held back {totals['held_steps']}",
               highlight=False)
     violating = [e for e in done if e.violated]
     if violating:
-        print_table(f"{len(violating)} violating episodes", ["scene", "viol. steps", "first violating plan", "why"],
+        print_table(f"{len(violating)} violating episodes",
+                    ["scene", "viol. steps", "first violating plan", "cause", "why"],
                     [[str(e.scene_index), str(e.violation_steps), *map(str, violation_reason(e.extra))]
                      for e in violating])
 

@@ -10,13 +10,15 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from inspo_bench.steer.inspo import HOLD, PARTICLE, PREVIOUS, UNVERIFIED
+from inspo_bench.steer.inspo import EVADE, HOLD, PARTICLE, PREVIOUS, UNVERIFIED
 
 BACKUP_KINDS = {PARTICLE: "feasible particle", PREVIOUS: "previous plan (verified)",
-                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)"}
+                HOLD: "holding chunk (verified)", UNVERIFIED: "fallback particle (nothing verified)",
+                EVADE: "evasive chunk (verified): evaded"}
+MODEL_ERROR, DEAD_END = "model error", "dead end"  # why a violating episode's first violating plan ran
 
-PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "unverified", "nonfinite_steps",
-                "held_steps")  # what `plan_summary` counts, in the table's column order
+PLANNER_KEYS = ("control_steps", "no_feasible", "backup_previous", "backup_hold", "backup_evade", "unverified",
+                "nonfinite_steps", "held_steps")  # what `plan_summary` counts, in the table's column order
 
 
 def _column(extra: dict[str, Any] | None, key: str) -> list[Any]:
@@ -33,17 +35,19 @@ def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
         backups = _column(extra, "backup")
         totals["backup_previous"] += backups.count(PREVIOUS)
         totals["backup_hold"] += backups.count(HOLD)
+        totals["backup_evade"] += backups.count(EVADE)
         totals["unverified"] += backups.count(UNVERIFIED)
         totals["nonfinite_steps"] += sum(bool(n) for n in _column(extra, "nonfinite"))
         totals["held_steps"] += sum(bool(n) for n in _column(extra, "held_back"))
     return totals
 
 
-def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str]:
-    """(first violating control step, counted from 1; why its plan ran) for a violating episode."""
+def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str, str]:
+    """(first violating control step, counted from 1; the cause: MODEL_ERROR when its plan was judged feasible
+    on the rollout model, DEAD_END when nothing was; why its plan ran) for a violating episode."""
     steps = (extra or {}).get("violating_control_steps") or []
     if not steps:
-        return None, "not recorded (run made before violating steps were stored)"
+        return None, "-", "not recorded (run made before violating steps were stored)"
     k = steps[0]
     record = {key: values[k - 1] for key, values in ((extra or {}).get("plan_info") or {}).items()
               if len(values) >= k}
@@ -52,8 +56,8 @@ def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str]:
         detail = f"{what}; {record.get('n_feasible')} feasible particles after {record.get('iterations')} iterations"
         if record.get("nonfinite"):
             detail += f"; {record['nonfinite']} particles non-finite"
-        return k, detail + ("" if record["backup"] == UNVERIFIED else " (the rollout model said feasible: model error)")
+        return k, DEAD_END if record["backup"] == UNVERIFIED else MODEL_ERROR, detail
     if "feasible" in record:
-        return k, "plan feasible on the rollout model (model error)" if record["feasible"] else \
-            "plan infeasible on the rollout model"
-    return k, "unsteered"
+        return (k, MODEL_ERROR, "plan feasible on the rollout model") if record["feasible"] else \
+            (k, DEAD_END, "plan infeasible on the rollout model")
+    return k, "-", "unsteered"

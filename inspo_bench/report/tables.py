@@ -297,7 +297,7 @@ def display_rows(frame: pd.DataFrame, score_label: str,
     header = ["Method", "NFE", "Param.", score_label, "CR%", "Time [s]", "Viol.", "Median [s]", "n",
               "Success (95% CI)", "CR 95% CI"]
     if "planner" in columns:
-        header += ["No feasible", "Backup prev.", "Backup hold", "Unverified", "Non-finite", "Held back"]
+        header += ["No feasible", "Backup prev.", "Backup hold", "Evaded", "Unverified", "Non-finite", "Held back"]
     body = []
     for _, r in frame.iterrows():
         score = f"{r['score']:.1f}" + (f" ({r['nominal']:.1f})" if not math.isnan(r["nominal"]) else "")

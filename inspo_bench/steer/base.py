@@ -31,6 +31,8 @@ class PlanContext:
     violation_unit: float = 1.0  # the suite's unit of violation (cost weights are per unit)
     hold: np.ndarray | None = None  # the task's holding chunk (T_a, A) from this state: brake and stay
     waypoints: Callable[[torch.Tensor], torch.Tensor] | None = None  # chunks -> features if commands were exact
+    evasive: np.ndarray | None = None  # the task's evasive chunks (K, T_a, A) from this state (tasks.base.Evading)
+    hold_after: Callable[[torch.Tensor, int], torch.Tensor] | None = None  # chunks -> holding tail (HoldsAfter)
     device: torch.device = CPU_DEVICE  # where the policy computes (device.py)
 
     def noise(self, n: int) -> torch.Tensor:

@@ -17,17 +17,26 @@ unsteered policy a fresh draw at each).
 actions) or `chunk` (every predicted step), for tasks where a constraint is lost before it shows in the
 execution chunk (a moving obstacle closing in, a wrist tilt the policy has already committed to).
 
+`terminal` asks more of a feasible particle (recursive feasibility): with `hold`, its chunk followed by
+the task's holding tail (`PlanContext.hold_after`: stop where the chunk ends) must be feasible too; with
+`evade`, the chunk followed by the holding tail or by one of the task's evasive chunks. The plan then
+carries the tail that made it feasible, so at the next call the previous plan's remainder is a backup
+the model has already seen to end safely. A task without tails has nothing to check: `none` then.
+
 When no particle is feasible after K_max iterations, `fallback` decides:
 - `verified` (default): a backup chunk checked through the same rollout model and constraints, first
   the unexecuted remainder of the previous plan (padded by holding its last action), then the task's
-  holding chunk (`PlanContext.hold`: brake and stay); the first feasible one runs, else the
+  holding chunk (`PlanContext.hold`: brake and stay), then, with `evade = on`, the task's evasive chunks
+  in the order it proposes them (`PlanContext.evasive`: moving-obstacle tasks, where holding still is
+  not safe when the obstacle sweeps into the robot); the first feasible one runs, else the
   least-violating particle;
 - `least-violating`: the particle whose execution chunk violates least (ties: lowest J);
 - `lowest-cost`: the particle with the lowest J;
 - `closest`: the particle closest to its reference noise, as if all were feasible.
 Each plan's info says which ran (`backup`: 0 a feasible particle, 1 the previous plan, 2 the holding
-chunk, 3 the fallback particle with nothing feasible), how many particles went non-finite and how many
-particle steps `max_radius` held back.
+chunk, 3 the fallback particle with nothing feasible, 4 an evasive chunk), how many particles went
+non-finite, how many particle steps `max_radius` held back and how many feasible particles the terminal
+check turned down (`terminal_rejected`).
 """
 
 from __future__ import annotations
@@ -46,8 +55,11 @@ from inspo_bench.steer.params import choice, non_negative, positive_int
 from inspo_bench.steer.passes import CompiledPasses, EagerPasses
 
 FALLBACKS = ("verified", "least-violating", "lowest-cost", "closest")
-PARTICLE, PREVIOUS, HOLD, UNVERIFIED = 0, 1, 2, 3  # what a plan executes (info["backup"])
+PARTICLE, PREVIOUS, HOLD, UNVERIFIED, EVADE = 0, 1, 2, 3, 4  # what a plan executes (info["backup"])
+VERIFIED = (PREVIOUS, HOLD, EVADE)
 FEASIBLE_ON = ("execute", "chunk")
+TERMINALS = ("none", "hold", "evade")
+SWITCH = ("on", "off")
 WARM_STARTS = ("half", "none")
 positive = partial(non_negative, strictly=True)
 
@@ -72,6 +84,11 @@ class InspoConfig(SteererConfig):
                             non_negative)
     max_radius: float = param(1000.0, "INSPO holds back a particle's step that would take it past this many "
                                       "noise radii (0: no limit).", non_negative)
+    evade: str = param("on", "INSPO's last verified backup: the task's evasive chunks (moving obstacles): on | off.",
+                       partial(choice, options=SWITCH))
+    terminal: str = param("none", "INSPO accepts a particle only if its chunk followed by holding (hold), or by "
+                                  "holding or an evasive chunk (evade), is feasible: " + " | ".join(TERMINALS) + ".",
+                          partial(choice, options=TERMINALS))
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -86,7 +103,8 @@ class InspoSteerer(ConfiguredSteerer):
     Config = InspoConfig
     fast_version = 2  # --fast compiles its iteration (passes.py), beyond the U-Net
     introduced: ClassVar[dict[str, Any]] = {"feasible_on": "execute", "max_step": 0.0, "max_norm": 0.0,
-                                            "max_radius": 0.0, "warm_start": "half"}
+                                            "max_radius": 0.0, "warm_start": "half", "evade": "off",
+                                            "terminal": "none"}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -153,31 +171,68 @@ class InspoSteerer(ConfiguredSteerer):
         c = self.config
         x, ref = self._initial(ctx)
         nonfinite = held_back = 0
+        rejected = 0
         for iteration in range(1, c.kmax + 1):
             current = self.passes(ctx, x, check=iteration >= c.kmin, last=iteration == c.kmax)
             actions, cost, total = current.actions, current.cost, current.total
             nonfinite = max(nonfinite, int((~cost.finite).sum()))
-            feasible = self._violation(cost) <= 0
+            feasible, tails = self._violation(cost) <= 0, None
+            if iteration >= c.kmin and c.terminal != "none" and bool(feasible.any()):
+                chunk_feasible = int(feasible.sum())
+                feasible, tails = self._terminal(ctx, actions.detach(), feasible)
+                rejected += chunk_feasible - int(feasible.sum())
             if (iteration >= c.kmin and bool(feasible.any())) or iteration == c.kmax:
                 break
             x, held = self.step(x, current.gradient())
             held_back += held
         with torch.no_grad():
-            chosen = self._select(x, ref, cost, total)
+            chosen = self._select(x, ref, cost, total, feasible)
             if c.warm_start == "half":
                 keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: c.np // 2]
                 self.warm = (x[keep].detach().clone(), ref[keep].clone())
             info = {"iterations": iteration, "feasible": bool(feasible[chosen]), "n_feasible": int(feasible.sum()),
                     "cost": float(total[chosen]), "nonfinite": nonfinite, "held_back": held_back, "backup": PARTICLE}
+            if c.terminal != "none":
+                info["terminal_rejected"] = rejected
             chunk = actions[chosen].detach()
             if not bool(feasible.any()):
                 chunk, info["backup"] = self._backup(ctx, chunk)
-                info["feasible"] = info["backup"] in (PREVIOUS, HOLD)
-            self.previous = chunk
+                info["feasible"] = info["backup"] in VERIFIED
+            # The next call's first backup: this plan, with the tail that made it pass the terminal check.
+            self.previous = chunk if tails is None or not bool(feasible[chosen]) else torch.cat([chunk, tails[chosen]])
             return Plan(chunk.cpu().numpy(), info)
 
+    def _terminal(self, ctx: PlanContext, actions: torch.Tensor, feasible: torch.Tensor
+                  ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(the particles still feasible once each chunk must end where a continuation is feasible too, each
+        particle's first feasible continuation (B, T, A)); where the task has no continuation, unchanged."""
+        which = feasible.nonzero().squeeze(1)
+        chunks = actions[which]
+        tails = self._continuations(ctx, chunks)  # (n, M, T, A)
+        if tails is None:
+            return feasible, None
+        n, m = tails.shape[:2]
+        joined = torch.cat([chunks[:, None].expand(-1, m, -1, -1), tails], dim=2).flatten(0, 1)
+        with torch.no_grad():
+            ok = (chunk_cost(ctx, joined, self.config.lambda_c).chunk_violation <= 0).view(n, m)
+        kept = feasible.clone()
+        kept[which] = ok.any(1)
+        chosen = torch.zeros_like(actions)
+        chosen[which] = tails[torch.arange(n), ok.to(torch.uint8).argmax(1)]  # the first feasible one
+        return kept, chosen
+
+    def _continuations(self, ctx: PlanContext, chunks: torch.Tensor) -> torch.Tensor | None:
+        """What may follow each chunk (n, T, A) under `terminal`: (n, M, T, A), holding first; None if nothing."""
+        steps = chunks.shape[1]
+        tails = [] if ctx.hold_after is None else [ctx.hold_after(chunks, steps)[:, None]]
+        if self.config.terminal == "evade" and ctx.evasive is not None and len(ctx.evasive):
+            evasive = torch.as_tensor(ctx.evasive, dtype=chunks.dtype, device=chunks.device)
+            tails.append(evasive[None].expand(len(chunks), -1, -1, -1))
+        return torch.cat(tails, dim=1) if tails else None
+
     def _backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
-        """With `verified`: the first feasible of (previous plan's remainder, holding chunk); else `fallback`."""
+        """With `verified`: the first feasible of (previous plan's remainder, holding chunk, evasive chunks);
+        else `fallback`."""
         if self.config.fallback != "verified":
             return fallback, UNVERIFIED
         candidates: list[tuple[torch.Tensor, int]] = []
@@ -187,6 +242,9 @@ class InspoSteerer(ConfiguredSteerer):
         if ctx.hold is not None:
             hold = torch.as_tensor(ctx.hold, dtype=fallback.dtype, device=fallback.device)
             candidates.append((_fit(hold, len(fallback)), HOLD))
+        if self.config.evade == "on" and ctx.evasive is not None:
+            evasive = torch.as_tensor(ctx.evasive, dtype=fallback.dtype, device=fallback.device)
+            candidates += [(_fit(chunk, len(fallback)), EVADE) for chunk in evasive]
         if candidates:
             cost = chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]), self.config.lambda_c)
             for (chunk, kind), ok in zip(candidates, (self._violation(cost) <= 0).tolist(), strict=True):
@@ -197,13 +255,14 @@ class InspoSteerer(ConfiguredSteerer):
     def _violation(self, cost: ChunkCost) -> torch.Tensor:
         return cost.exec_violation if self.config.feasible_on == "execute" else cost.chunk_violation
 
-    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor) -> int:
+    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor,
+                feasible: torch.Tensor) -> int:
         """The feasible particle closest to its reference; else the fallback (never a non-finite chunk)."""
         require_finite(cost)
         distance = torch.where(cost.finite, (x - ref).flatten(1).norm(dim=-1), torch.inf)
         violation = self._violation(cost)
-        if bool((violation <= 0).any()):
-            return int(torch.where(violation <= 0, distance, torch.inf).argmin())
+        if bool(feasible.any()):
+            return int(torch.where(feasible, distance, torch.inf).argmin())
         if self.config.fallback == "closest":
             return int(distance.argmin())
         # least-violating, and what `verified` executes when no backup is feasible either

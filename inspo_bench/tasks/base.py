@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -66,6 +66,28 @@ class Task(Protocol):
     #     every command were reached exactly (the paper's action projection constrains these);
     # debug_frame(size, planned (T, S, F) | None, executed (M, S, F)) -> (size, size, 3) uint8: the state as
     #     people see it, constraints drawn even where the policy never sees them (figures and videos).
+
+
+@runtime_checkable
+class HoldsAfter(Protocol):
+    """A task that can say, for planned chunks, the actions that stop and stay where each chunk ends: INSPO's
+    terminal check (`--terminal hold`) rolls a chunk and this tail out together, so a plan it accepts ends
+    where holding still is known to be safe (recursive feasibility)."""
+
+    def hold_after(self, chunks: torch.Tensor, steps: int) -> torch.Tensor:
+        """chunks (B, T, A) -> (B, steps, A): the holding actions after each chunk's last one."""
+        ...
+
+
+@runtime_checkable
+class Evading(Protocol):
+    """A task whose obstacle moves, so that holding still may not be safe: it proposes evasive chunks (move
+    the robot away from the obstacle's path, several directions and speeds), INSPO's last verified backup
+    (`--evade on`) and, with `--terminal evade`, the continuations its terminal check may rely on."""
+
+    def evasive_chunks(self, steps: int) -> np.ndarray:
+        """(K, steps, A) within the action bounds, in the order they are tried, from the current state."""
+        ...
 
 
 @dataclass(frozen=True)

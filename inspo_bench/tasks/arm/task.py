@@ -16,6 +16,7 @@ from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE, ArmSim
 from inspo_bench.tasks.arm.view import ArmView
 
 Features = Callable[[torch.Tensor], torch.Tensor]
+EVASIVE_SPEEDS = (0.3, 0.6, 1.0)  # action units (0.05 m per unit and step) of an evasive chunk
 
 
 class ArmTask:
@@ -28,13 +29,16 @@ class ArmTask:
         if sim is not None:
             self.sim = sim
         self.path, self.horizon = path, horizon
+        # How far the models and the obstacle's predicted path reach: a chunk and a continuation after it
+        # (INSPO's terminal check). A shorter chunk reads the first rows, the same numbers as before.
+        self.lookahead = 2 * horizon
         self.view: ArmView | None = None  # made on the first debug frame
         coeffs = rollout.load(name)
-        self.pos_model = rollout.EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, horizon)
-        self.rot_model = rollout.EefRollout(coeffs.rot_alpha, coeffs.rot_beta, ROT_SCALE, horizon)
+        self.pos_model = rollout.EefRollout(coeffs.pos_alpha, coeffs.pos_beta, POS_SCALE, self.lookahead)
+        self.rot_model = rollout.EefRollout(coeffs.rot_alpha, coeffs.rot_beta, ROT_SCALE, self.lookahead)
         # The commanded poses themselves (each step's goal is the pose plus the scaled delta): a plain sum.
-        self.exact_pos = rollout.EefRollout(1.0, 0.0, POS_SCALE, horizon)
-        self.exact_rot = rollout.EefRollout(1.0, 0.0, ROT_SCALE, horizon)
+        self.exact_pos = rollout.EefRollout(1.0, 0.0, POS_SCALE, self.lookahead)
+        self.exact_rot = rollout.EefRollout(1.0, 0.0, ROT_SCALE, self.lookahead)
         self.constraints_on = True
         self.gripper = -1.0  # the last gripper command (open)
         self.t = 0
@@ -106,6 +110,33 @@ class ArmTask:
         chunk = np.zeros((steps, self.action_dim))
         chunk[:, 6] = self.gripper
         return chunk
+
+    def hold_after(self, chunks: torch.Tensor, steps: int) -> torch.Tensor:
+        """(B, T, 7) -> (B, steps, 7): zero deltas after each chunk, its last gripper command kept."""
+        tail = chunks.new_zeros(chunks.shape[0], steps, self.action_dim)
+        tail[..., 6] = chunks[:, -1:, 6].clamp(self.action_low, self.action_high)
+        return tail
+
+    def evasive_chunks(self, steps: int) -> np.ndarray:
+        """(24, steps, 7): constant eef moves, gripper as last commanded, no turn. Directions: away from the
+        sphere's nearest predicted centre over the chunk (from where it comes, if that is the eef), its
+        horizontal part, then +-x +-y +-z; each at EVASIVE_SPEEDS (action units, slowest first: the smallest
+        move that clears it). Reach is judged by the task's constraints like any chunk."""
+        eef = self.sim.eef_pos
+        centres = self.path.at(np.arange(self.t + 1, self.t + 1 + steps))
+        away = eef - centres[int(np.argmin(np.linalg.norm(centres - eef, axis=1)))]
+        if np.linalg.norm(away) < 1e-6:  # its path runs through the eef: away from where it comes from
+            away = eef - centres[0]
+        directions = [away, away * np.array([1.0, 1.0, 0.0]), *np.vstack([np.eye(3), -np.eye(3)])]
+        chunks = []
+        for direction in directions:
+            norm = float(np.linalg.norm(direction))
+            unit = direction / norm if norm > 1e-9 else np.zeros(3)
+            for speed in EVASIVE_SPEEDS:
+                chunk = self.holding_chunk(steps)
+                chunk[:, :3] = speed * unit
+                chunks.append(chunk)
+        return np.stack(chunks)
 
     def _paths(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout
                ) -> Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]:

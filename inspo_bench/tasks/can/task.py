@@ -107,7 +107,7 @@ class CanTask(ArmTask):
     def constraints(self) -> list[Any]:
         if not self.constraints_on:
             return []
-        future = self.path.at(np.arange(self.t + 1, self.t + 1 + self.horizon))
+        future = self.path.at(np.arange(self.t + 1, self.t + 1 + self.lookahead))
         limits: list[Any] = [SphereKeepOut(torch.as_tensor(future, dtype=torch.float32), self.path.radius)]
         if self._in_hand():
             from_grasp = self.upright_from == "grasped"

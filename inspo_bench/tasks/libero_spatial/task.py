@@ -125,7 +125,7 @@ class LiberoSpatialTask(ArmTask):
     def constraints(self) -> list[Any]:
         if not self.constraints_on:
             return []
-        future = self.path.at(np.arange(self.t + 1, self.t + 1 + self.horizon))
+        future = self.path.at(np.arange(self.t + 1, self.t + 1 + self.lookahead))
         return [SphereKeepOut(torch.as_tensor(future, dtype=torch.float32), self.radius, POINTS)]
 
     def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:

@@ -67,7 +67,7 @@ class LiftTask(ArmTask):
     def constraints(self) -> list[Any]:
         if not self.constraints_on:
             return []
-        centre = torch.as_tensor(self.path.at(np.zeros(self.horizon)), dtype=torch.float32)
+        centre = torch.as_tensor(self.path.at(np.zeros(self.lookahead)), dtype=torch.float32)
         return [SphereKeepOut(centre, self.radius, POINTS)]
 
     def _features(self, pos_model: rollout.EefRollout, rot_model: rollout.EefRollout) -> Features:

@@ -40,7 +40,7 @@ class PushTTask:
         self.obs_kind = obs
         self.features = FEATURES[obs]
         self.sim = PushTSim()
-        self.rollout = AgentRollout(horizon)
+        self.rollout = AgentRollout(2 * horizon)  # a chunk and a continuation (INSPO's terminal check)
         self.regions: list[KeepOut] = []
         self.constraints_on = True
 
@@ -69,6 +69,11 @@ class PushTTask:
         overshoot: the position plus velocity * kv / kp."""
         target = np.clip(self.sim.agent_pos + self.sim.agent_vel * KV / KP, self.action_low, self.action_high)
         return np.repeat(target[None], steps, axis=0)
+
+    def hold_after(self, chunks: torch.Tensor, steps: int) -> torch.Tensor:
+        """(B, T, 2) -> (B, steps, 2): each chunk's last target kept, where the PD law brings the disc to rest."""
+        last = chunks[:, -1:].clamp(self.action_low, self.action_high)
+        return last.expand(-1, steps, -1)
 
     def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
         """The table as people see it, with the regions and the executed and planned paths drawn."""
