@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: libero-data policies-libero-state paper-libero-state policies-libero paper-libero policies-can-image paper-can-image _can-rows install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: libero-data policies-libero-state paper-libero-state policies-libero paper-libero policies-can-image paper-can-image _can-rows install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint accelerator-wheels accelerator bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,23 @@ test-all: install
 
 lint: install
 	$(VENV)/bin/ruff check inspo_bench tests benchmarks
+
+# The accelerator run (docs/latency.md, "Accelerator"): wheels for the GPU machine's Python (3.12, x86-64;
+# torch is preinstalled there, so not among them), then benchmarks/accelerator.sh on it with WHEELS set.
+ACC_PYTHON ?= 3.12
+ACC_WHEELS ?= .whl/py$(ACC_PYTHON)
+accelerator-wheels: install
+	mkdir -p $(ACC_WHEELS)
+	$(PY) -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
+	  print('\n'.join([d for d in p['project']['dependencies'] if not d.startswith('torch')] \
+	                  + p['build-system']['requires']))" > $(ACC_WHEELS)/requirements.txt
+	$(PY) -m pip download -q --only-binary=:all: --python-version $(ACC_PYTHON) --implementation cp \
+	  --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 \
+	  -d $(ACC_WHEELS) -r $(ACC_WHEELS)/requirements.txt
+	du -sh $(ACC_WHEELS)
+
+accelerator: install
+	benchmarks/accelerator.sh results/accelerator
 
 # The main job: the 50 Push-T state scenes through the shipped Drifting policy unsteered (constraints
 # on, and off for the nominal reference), best-of-N and INSPO, then the table.

@@ -7,7 +7,7 @@ worker from it; `run_config` is what identifies the runs a recipe makes.
 from __future__ import annotations
 
 import inspect
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import torch
@@ -23,6 +23,7 @@ from inspo_bench.spec import Scene, SuiteSpec, load_suite
 # Every episode runs with one torch thread, whatever --workers is: floating-point reductions depend on the
 # thread count, and Push-T's contact dynamics amplify 1e-7 differences into different episodes.
 EPISODE_THREADS = 1
+WARM_UP_CALLS = 3  # planning calls of the untimed, unrecorded episode a cold worker plays first
 
 
 @dataclass(frozen=True)
@@ -86,6 +87,9 @@ class Worker:
         hz = self.suite.horizons
         check_compatible(self.policy, self.task.features, hz.observe, hz.predict, self.task.action_dim,
                          self.suite.name)
+        # Compiled graphs (--fast) and an accelerator's kernels and context are made on their first calls:
+        # minutes of compiling that no episode's planning times may include.
+        self.cold = recipe.fast or self.device.type != CPU
 
     @property
     def steerer_id(self) -> str:
@@ -93,8 +97,17 @@ class Worker:
         return self.recipe.steerer if ":" in self.recipe.steerer else self.steerer.name
 
     def play(self, scene: Scene, observer: EpisodeObserver | None = None) -> EpisodeResult:
+        if self.cold:
+            self.warm_up(scene)
         return play_episode(self.task, self.policy, self.steerer, scene, self.suite, self.recipe.nominal, observer,
                             self.device)
+
+    def warm_up(self, scene: Scene) -> None:
+        """Play the first WARM_UP_CALLS planning calls of `scene` untimed and unrecorded (once per process),
+        so that compiling happens there; episodes are independent of what ran before, so outcomes are unchanged."""
+        short = replace(self.suite, max_steps=WARM_UP_CALLS * self.suite.horizons.execute)
+        play_episode(self.task, self.policy, self.steerer, scene, short, self.recipe.nominal, None, self.device)
+        self.cold = False
 
 
 def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[str, Any]:
