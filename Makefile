@@ -39,11 +39,14 @@ lint: install
 # torch is preinstalled there, so not among them), then benchmarks/accelerator.sh on it with WHEELS set.
 ACC_PYTHON ?= 3.12
 ACC_WHEELS ?= .whl/py$(ACC_PYTHON)
+# Push-T alone (SUITES=pusht on the GPU machine): ACC_EXCLUDE="robosuite mujoco imageio-ffmpeg"
+ACC_EXCLUDE ?=
 accelerator-wheels: install
 	mkdir -p $(ACC_WHEELS)
-	$(PY) -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
-	  print('\n'.join([d for d in p['project']['dependencies'] if not d.startswith('torch')] \
-	                  + p['build-system']['requires']))" > $(ACC_WHEELS)/requirements.txt
+	$(PY) -c "import re, sys, tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
+	  skip = {'torch', *sys.argv[1:]}; name = lambda d: re.split('[<>=!~ ;\\[]', d)[0]; \
+	  print('\n'.join([d for d in p['project']['dependencies'] if name(d) not in skip] \
+	                  + p['build-system']['requires']))" $(ACC_EXCLUDE) > $(ACC_WHEELS)/requirements.txt
 	$(PY) -m pip download -q --only-binary=:all: --python-version $(ACC_PYTHON) --implementation cp \
 	  --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 --platform manylinux2014_x86_64 \
 	  -d $(ACC_WHEELS) -r $(ACC_WHEELS)/requirements.txt
