@@ -12,10 +12,10 @@ import pytest
 
 DATA = Path(__file__).parent / "data"
 # The commands that made legacy_v1.db, in its flag spelling (--param was the only way to set feasible_on).
-# INSPO's default fallback (verified) and step guard (max_radius 1000) have changed since, so its commands
-# spell out the values those runs had; without them the same command now means a new run. Projection's
+# INSPO's default fallback (verified), step guard (max_radius 1000) and evasive backup (on) have changed since,
+# so its commands spell out the values those runs had; without them the same command now means a new run. Projection's
 # runs of then are version 1 (an episode depended on the one before): today's projection is a new run.
-OLD_INSPO = ("--fallback", "least-violating", "--max-radius", "0")
+OLD_INSPO = ("--fallback", "least-violating", "--max-radius", "0", "--evade", "off")
 COMMANDS = [
     ("--steerer", "none", "--nominal"),
     ("--steerer", "none"),
