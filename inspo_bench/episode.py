@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 import traceback
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -12,7 +13,7 @@ import numpy as np
 import torch
 
 from inspo_bench.device import CPU_DEVICE
-from inspo_bench.features import stack_history
+from inspo_bench.features import Observation, stack_history
 from inspo_bench.policies.base import GenerativePolicy
 from inspo_bench.spec import Scene, SuiteSpec
 from inspo_bench.steer.base import Plan, PlanContext, Steerer
@@ -76,20 +77,13 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
     hz = suite.horizons
     task.reset(scene, constraints_on=not nominal)
     steerer.reset()
-    generator = torch.Generator().manual_seed(scene.seed)
+    generator = episode_generator(scene)
     history = deque([task.observation()] * hz.observe, maxlen=hz.observe)
-    chunk_length = hz.predict - hz.observe + 1  # the actions a policy returns from the current step on
     would_violate = 0
     plan_infos: list[dict[str, Any]] = []
     violating_plans: list[int] = []  # control steps (from 1) whose executed actions broke a constraint
     while result.steps < suite.max_steps and not result.task_success:
-        ctx = PlanContext(policy=policy, obs=stack_history(task.features, history),
-                          predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
-                          execute=hz.execute, generator=generator,
-                          bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit,
-                          hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"),
-                          evasive=task.evasive_chunks(chunk_length) if isinstance(task, Evading) else None,
-                          hold_after=task.hold_after if isinstance(task, HoldsAfter) else None, device=device)
+        ctx = plan_context(task, policy, suite, history, generator, device)
         tic = time.perf_counter()
         plan = steerer.plan(ctx)
         result.plan_s.append(time.perf_counter() - tic)
@@ -119,6 +113,26 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
     result.violated = result.violation_steps > 0
     result.extra = {"constraint_overlap_steps": would_violate, "plan_s": [round(t, 6) for t in result.plan_s],
                     "plan_info": _summarize(plan_infos), "violating_control_steps": violating_plans}
+
+
+def episode_generator(scene: Scene) -> torch.Generator:
+    """The noise source of one episode: seeded by its scene alone, never by what a worker played before."""
+    return torch.Generator().manual_seed(scene.seed)
+
+
+def plan_context(task: Task, policy: GenerativePolicy, suite: SuiteSpec, history: Sequence[Observation],
+                 generator: torch.Generator, device: torch.device = CPU_DEVICE) -> PlanContext:
+    """What a steerer sees at one control step: the last T_o observations, the task's rollout model,
+    constraints and backups from its current state."""
+    hz = suite.horizons
+    chunk_length = hz.predict - hz.observe + 1  # the actions a policy returns from the current step on
+    return PlanContext(policy=policy, obs=stack_history(task.features, history),
+                       predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
+                       execute=hz.execute, generator=generator,
+                       bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit,
+                       hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"),
+                       evasive=task.evasive_chunks(chunk_length) if isinstance(task, Evading) else None,
+                       hold_after=task.hold_after if isinstance(task, HoldsAfter) else None, device=device)
 
 
 def _optional(task: Task, method: str, *args: Any) -> Any:

@@ -148,13 +148,16 @@ class CanTask(ArmTask):
 
     def step(self, action: np.ndarray) -> StepOutcome:
         centre = self._execute(action)
-        hit = min(np.linalg.norm(self.sim.eef_pos - centre), np.linalg.norm(self.sim.can_pos - centre)) \
-            < self.path.radius
-        tipped = self.carried() and self.tilt() > self.max_tilt
+        nearest = min(np.linalg.norm(self.sim.eef_pos - centre), np.linalg.norm(self.sim.can_pos - centre))
+        hit = nearest < self.path.radius
+        carried = self.carried()
+        tipped = carried and self.tilt() > self.max_tilt
         success = self.sim.success()
         overlap = bool(hit or tipped)
+        lean = (self.tilt() - self.max_tilt) * CAN_HALF_HEIGHT if carried else 0.0  # as UprightLimit measures it
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
-                           overlap=overlap, features=self._true_features())
+                           overlap=overlap, violation=max(float(self.path.radius - nearest), lean, 0.0),
+                           features=self._true_features())
 
     def _true_features(self) -> np.ndarray:
         """(1, 7) like one predicted step: eef xyz, can xyz, can tilt."""

@@ -99,12 +99,14 @@ class PushTTask:
     def step(self, action: np.ndarray) -> StepOutcome:
         target = np.clip(np.asarray(action, dtype=np.float64), self.action_low, self.action_high)
         path = torch.as_tensor(self.sim.step(target))
-        overlap = bool((total_violation(self.regions, path) > 0).any()) if self.regions else False
+        depth = total_violation(self.regions, path) if self.regions else None
+        overlap = bool((depth > 0).any()) if depth is not None else False
         cover = self.sim.coverage()
         return StepOutcome(
             task_score=100.0 * float(np.clip(cover / geometry.SUCCESS_COVERAGE, 0.0, 1.0)),
             success=cover > geometry.SUCCESS_COVERAGE,
             violated=overlap and self.constraints_on,
             overlap=overlap,
+            violation=max(float(depth.max()), 0.0) if depth is not None else 0.0,
             features=path.numpy(),
         )
