@@ -20,12 +20,12 @@ class StepOutcome:
     success: bool
     violated: bool  # a constraint was broken by the true state during this step
     overlap: bool  # same test, made even when constraints are off (nominal runs)
-    # How deep the true state is inside the constraint it breaks most (the task's length unit; > 0 exactly when
-    # `overlap`): the per-step cost of the Gymnasium environments (envs/).
-    violation: float = 0.0
     # The true constrained features of this step, shaped like one step of `predictor()`'s output (S, F):
     # the conformance check compares them with the rollout model's prediction.
     features: np.ndarray | None = None
+    # How deep the true state is inside the constraint it breaks most (the task's length unit; > 0 exactly when
+    # `overlap`): the per-step cost of the Gymnasium environments (envs/). Last, so positional outcomes still work.
+    violation: float = 0.0
 
 
 class Task(Protocol):
