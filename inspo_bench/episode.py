@@ -91,10 +91,7 @@ def _play(task: Task, policy: GenerativePolicy, steerer: Steerer, scene: Scene, 
         plan_infos.append(plan.info)
         if observer is not None:
             observer.planned(ctx, plan)
-        if not np.all(np.isfinite(plan.actions[: hz.execute])):  # never send NaN/Inf to the robot
-            raise NonFiniteActions(f"steerer '{steerer.name}' returned non-finite actions at control step "
-                                   f"{result.control_steps}; nothing was executed")
-        executed = plan.actions[: hz.execute]
+        executed = executable(plan, hz.execute, steerer, result.control_steps)
         for i, action in enumerate(executed):
             outcome = task.step(action)
             result.steps += 1
@@ -133,6 +130,15 @@ def plan_context(task: Task, policy: GenerativePolicy, suite: SuiteSpec, history
                        hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"),
                        evasive=task.evasive_chunks(chunk_length) if isinstance(task, Evading) else None,
                        hold_after=task.hold_after if isinstance(task, HoldsAfter) else None, device=device)
+
+
+def executable(plan: Plan, execute: int, steerer: Steerer, control_step: int) -> np.ndarray:
+    """The plan's first T_e actions; NonFiniteActions if any is NaN/Inf (never sent to the robot)."""
+    executed = plan.actions[:execute]
+    if not np.all(np.isfinite(executed)):
+        raise NonFiniteActions(f"steerer '{steerer.name}' returned non-finite actions at control step "
+                               f"{control_step}; nothing was executed")
+    return executed
 
 
 def _optional(task: Task, method: str, *args: Any) -> Any:

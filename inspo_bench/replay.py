@@ -33,7 +33,7 @@ from inspo_bench.scenestore import suite_scenes
 from inspo_bench.spec import Scene, load_suite
 from inspo_bench.steer.base import Plan, PlanContext
 from inspo_bench.tasks.base import StepOutcome
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, make_steerer
+from inspo_bench.worker import Recipe, Worker, episode_threads, make_steerer
 
 VIEW_VERSION = 1  # bump when a task's debug view changes, so cached frames are drawn again
 
@@ -191,12 +191,8 @@ def replay(engine: Any, run_id: int, scene_index: int, size: int, every: int | N
         raise UserError(f"run {run_id} scene {scene_index}: the stored seed {episode.seed} is not the scene's "
                         f"{scene.seed}; the scene set has changed")
     recorder = FrameRecorder(worker.task, size, lambda s: s in wanted_steps or bool(every and s % every == 0))
-    threads = torch.get_num_threads()
-    torch.set_num_threads(EPISODE_THREADS)
-    try:
+    with episode_threads():
         result = worker.play(scene, observer=recorder)
-    finally:
-        torch.set_num_threads(threads)
     _check_reproduced(run, episode, result)
     outcome = Outcome(result.steps, result.task_score, recorder.violating_steps, recorder.success_step)
     _write_cache(folder, outcome, recorder.frames, _stored(episode))

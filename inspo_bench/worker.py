@@ -7,6 +7,8 @@ worker from it; `run_config` is what identifies the runs a recipe makes.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -24,6 +26,17 @@ from inspo_bench.spec import Scene, SuiteSpec, load_suite
 # thread count, and Push-T's contact dynamics amplify 1e-7 differences into different episodes.
 EPISODE_THREADS = 1
 WARM_UP_CALLS = 3  # planning calls of the untimed, unrecorded episode a cold worker plays first
+
+
+@contextmanager
+def episode_threads() -> Iterator[None]:
+    """Torch on EPISODE_THREADS inside the block, as in a worker process (same rounding), then as before."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(EPISODE_THREADS)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 @dataclass(frozen=True)

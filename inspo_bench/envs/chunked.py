@@ -15,11 +15,10 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from inspo_bench.episode import episode_generator, plan_context
+from inspo_bench.episode import episode_generator, executable, plan_context
 from inspo_bench.errors import UserError
 from inspo_bench.features import Observation
-from inspo_bench.steer.cost import NonFiniteActions
-from inspo_bench.worker import EPISODE_THREADS, default_policy, make_policy, make_steerer
+from inspo_bench.worker import default_policy, episode_threads, make_policy, make_steerer
 
 
 class ChunkedPolicy:
@@ -63,15 +62,8 @@ class ChunkedPolicy:
         return self.queue.pop(0)
 
     def _plan(self) -> np.ndarray:
-        threads = torch.get_num_threads()
-        torch.set_num_threads(EPISODE_THREADS)
-        try:
+        with episode_threads():
             ctx = plan_context(self.env.task, self.policy, self.env.suite, list(self.history), self.generator)
             plan = self.steerer.plan(ctx)
-        finally:
-            torch.set_num_threads(threads)
         self.infos.append(plan.info)
-        executed = plan.actions[: self.env.suite.horizons.execute]
-        if not np.all(np.isfinite(executed)):
-            raise NonFiniteActions(f"steerer '{self.steerer.name}' returned non-finite actions")
-        return executed
+        return executable(plan, self.env.suite.horizons.execute, self.steerer, len(self.infos))

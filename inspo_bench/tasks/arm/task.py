@@ -14,6 +14,7 @@ from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import ObstaclePath
 from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE, ArmSim
 from inspo_bench.tasks.arm.view import ArmView
+from inspo_bench.tasks.base import StepOutcome
 
 Features = Callable[[torch.Tensor], torch.Tensor]
 EVASIVE_SPEEDS = (0.3, 0.6, 1.0)  # action units (0.05 m per unit and step) of an evasive chunk
@@ -98,6 +99,15 @@ class ArmTask:
     def _true_gripper_and_object(self, object_pos: np.ndarray) -> np.ndarray:
         """(1, 12) like one step of `_gripper_and_object`: eef, object and fingertip positions now."""
         return self.sim.guarded_points(object_pos).reshape(1, -1)
+
+    def _sphere_outcome(self, centre: np.ndarray, features: np.ndarray, radius: float) -> StepOutcome:
+        """The step's outcome where the sphere is the only judged constraint: `features` (1, 3P) the guarded
+        points now (`_true_gripper_and_object`), overlapping when the nearest is within `radius` of `centre`."""
+        nearest = float(np.linalg.norm(features.reshape(-1, 3) - centre, axis=1).min())
+        overlap = nearest < radius
+        success = self.sim.success()
+        return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
+                           overlap=overlap, violation=max(radius - nearest, 0.0), features=features)
 
     def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
         """The front camera with the obstacle sphere shown and the eef's executed and planned paths."""

@@ -150,11 +150,11 @@ class CanTask(ArmTask):
         centre = self._execute(action)
         nearest = min(np.linalg.norm(self.sim.eef_pos - centre), np.linalg.norm(self.sim.can_pos - centre))
         hit = nearest < self.path.radius
-        carried = self.carried()
-        tipped = carried and self.tilt() > self.max_tilt
+        carried, tilt = self.carried(), self.tilt()
+        tipped = carried and tilt > self.max_tilt
+        lean = (tilt - self.max_tilt) * CAN_HALF_HEIGHT if carried else 0.0  # as UprightLimit measures it
         success = self.sim.success()
         overlap = bool(hit or tipped)
-        lean = (self.tilt() - self.max_tilt) * CAN_HALF_HEIGHT if carried else 0.0  # as UprightLimit measures it
         return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
                            overlap=overlap, violation=max(float(self.path.radius - nearest), lean, 0.0),
                            features=self._true_features())

@@ -133,12 +133,7 @@ class LiberoSpatialTask(ArmTask):
 
     def step(self, action: np.ndarray) -> StepOutcome:
         centre = self._execute(action)
-        features = self._true_gripper_and_object(self.sim.pos(BOWL))
-        nearest = float(np.linalg.norm(features.reshape(POINTS, 3) - centre, axis=1).min())
-        overlap = bool(nearest < self.radius)
-        success = self.sim.success()
-        return StepOutcome(task_score=100.0 * success, success=success, violated=overlap and self.constraints_on,
-                           overlap=overlap, violation=max(self.radius - nearest, 0.0), features=features)
+        return self._sphere_outcome(centre, self._true_gripper_and_object(self.sim.pos(BOWL)), self.radius)
 
 
 def distractor_centre(state: np.ndarray, grip: np.ndarray, radius: float) -> np.ndarray:
