@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 BENCH := $(VENV)/bin/inspo-bench
 TORCH := torch==2.13.0
 
-.PHONY: libero-data policies-libero-state paper-libero-state policies-libero paper-libero policies-can-image paper-can-image _can-rows install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint accelerator-wheels accelerator bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
+.PHONY: libero-data policies-libero-state paper-libero-state policies-libero paper-libero policies-can-image paper-can-image install-libero lift-data policies-lift paper-lift demo-frames policies-pusht-image paper-pusht-image report install test test-all lint accelerator-wheels accelerator bench latency latency-can paper-pusht nominal-can can-data paper-can nominal-pusht policies scenes demos clean heldout heldout-pusht heldout-can
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -74,23 +74,14 @@ latency-can: install
 	$(BENCH) bench --suite can --steps 20 --np-sweep 8,32 --workers 1,2 --throughput-scenes 4 --out results/bench_can
 
 # The state column of Table I: every method and setting on the 50 Push-T scenes (about an hour here).
-GUIDED_W ?= 3,30,300
 paper-pusht: install
-	for p in drifting diffusion; do \
-	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 --nominal && \
-	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 || exit 1; done
-	$(BENCH) run --suite pusht --steerer best_of_n --workers 2
-	$(BENCH) run --suite pusht --steerer projection --target rollout,waypoints --workers 2
-	$(BENCH) run --suite pusht --steerer inspo --np 8,16,32 --workers 2
-	$(BENCH) run --suite pusht --steerer guided --nfe 10,100 --w $(GUIDED_W) --workers 2
+	$(BENCH) run --plan plans/paper-pusht.toml --workers 2
 	$(BENCH) table --suite pusht --out results/pusht_table.md
 	$(BENCH) table --suite pusht --format latex --out results/pusht_table.tex
 
 # Both unsteered policies, nominal and constrained (Diffusion Policy at 100 NFE takes ~10 min here).
 nominal-pusht: install
-	for p in drifting diffusion; do \
-	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 --nominal && \
-	  $(BENCH) run --suite pusht --steerer none --policy $$p --workers 2 || exit 1; done
+	$(BENCH) run --plan plans/nominal-pusht.toml --workers 2
 	$(BENCH) table --suite pusht --out results/pusht_table.md
 
 # Retrain the shipped policies (about 50 minutes each, run side by side with one thread each).
@@ -148,10 +139,7 @@ policies-libero-state: install-libero $(LIBERO_DART)
 $(LIBERO_DART): | install-libero
 	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --perturb 0.4 --workers 2 --out $(LIBERO_DART)
 paper-libero-state: install-libero
-	$(BENCH) run --suite libero_spatial_state --steerer none --nominal --workers 2
-	$(BENCH) run --suite libero_spatial_state --steerer none --workers 2
-	$(BENCH) run --suite libero_spatial_state --steerer best_of_n --n 32 --workers 2
-	$(BENCH) run --suite libero_spatial_state --steerer inspo --np 8,16,32 --workers 2
+	$(BENCH) run --plan plans/paper-libero-state.toml --workers 2
 	$(BENCH) table --suite libero_spatial_state
 
 # Table IV's policies (after libero-data; about 6 hours here): the demonstrations' every 4th step rendered once
@@ -191,18 +179,8 @@ policies-libero: install-libero $(LIBERO_DART)
 # Table IV: every method on the 50 LIBERO-Spatial trials, the sphere not drawn and drawn into the images;
 # `table --suite libero_spatial` shows Not Rendered | Rendered side by side. Guided flow's strengths: the best
 # measured (w = 100) in the middle of three one order of magnitude apart (docs/tables/table4_libero.md).
-LIBERO_GUIDED_W ?= 10,100,1000
 paper-libero: install-libero
-	for s in libero_spatial libero_spatial_rendered; do \
-	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 --nominal && \
-	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer inspo --np 8 --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer none --policy flow --workers 2 --nominal && \
-	  $(BENCH) run --suite $$s --steerer none --policy flow --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer guided --policy flow --nfe 10 --w $(LIBERO_GUIDED_W) --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer best_of_n --n 32 --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer projection --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer inspo --np 16,32 --workers 2 || exit 1; done
+	$(BENCH) run --plan plans/paper-libero.toml --workers 2
 	$(BENCH) table --suite libero_spatial --out results/libero_table.md
 	$(BENCH) table --suite libero_spatial --format latex --out results/libero_table.tex
 
@@ -225,15 +203,7 @@ policies-lift: install
 
 # Table III: every method on the 10 Lift trials (the paper's count), then on the 50 of lift50.
 paper-lift: install
-	for s in lift lift50; do \
-	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 --nominal && \
-	  $(BENCH) run --suite $$s --steerer none --policy drifting --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer best_of_n --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer inspo --np 32 --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer projection --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer none --policy diffusion --workers 2 --nominal && \
-	  $(BENCH) run --suite $$s --steerer none --policy diffusion --workers 2 && \
-	  $(BENCH) run --suite $$s --steerer guided --nfe 10 --workers 2 || exit 1; done
+	$(BENCH) run --plan plans/paper-lift.toml --workers 2
 	$(BENCH) table --suite lift --out results/lift_table.md
 	$(BENCH) table --suite lift50 --out results/lift50_table.md
 
@@ -276,69 +246,42 @@ policies-can-image: install
 # The Image column group of Table I: every method and setting on the 50 Push-T scenes through the image
 # policies; `table --suite pusht` then shows State | Image side by side.
 paper-pusht-image: install
-	for p in drifting diffusion; do \
-	  $(BENCH) run --suite pusht_image --steerer none --policy $$p --workers 2 --nominal && \
-	  $(BENCH) run --suite pusht_image --steerer none --policy $$p --workers 2 || exit 1; done
-	$(BENCH) run --suite pusht_image --steerer inspo --np 8,16,32 --workers 2
-	$(BENCH) run --suite pusht_image --steerer best_of_n --workers 2
-	$(BENCH) run --suite pusht_image --steerer projection --target rollout,waypoints --workers 2
-	$(BENCH) run --suite pusht_image --steerer guided --nfe 10,100 --w $(GUIDED_W) --workers 2
+	$(BENCH) run --plan plans/paper-pusht-image.toml --workers 2
 	$(BENCH) table --suite pusht --out results/pusht_table.md
 	$(BENCH) table --suite pusht --format latex --out results/pusht_table.tex
 
 # Both unsteered Can policies over the 50 trials, constraints off and on.
 nominal-can: install
-	for p in drifting diffusion; do \
-	  $(BENCH) run --suite can --steerer none --policy $$p --workers 2 --nominal && \
-	  $(BENCH) run --suite can --steerer none --policy $$p --workers 2 || exit 1; done
+	$(BENCH) run --plan plans/nominal-can.toml --workers 2
 	$(BENCH) table --suite can --out results/can_table.md
 
 # The state column of Table II: every method and setting on the 50 Can trials (most important first; about
 # 1.5 h here with 2 workers). Steering defaults for Can come from suites/can.toml ([steerers.*]).
-CAN_GUIDED_W ?= 1,10,100
 paper-can: install
-	$(MAKE) --no-print-directory _can-rows SUITE=can
+	$(BENCH) run --plan plans/paper-can.toml --workers 2
+	$(BENCH) table --suite can --out results/can_table.md
+	$(BENCH) table --suite can --format latex --out results/can_table.tex
 
 # Table II's Image columns: the same rows on the 50 Can trials through the image policies (the cameras never
 # draw the sphere); `table --suite can` then shows State | Image side by side.
 paper-can-image: install
-	$(MAKE) --no-print-directory _can-rows SUITE=can_image
-
-_can-rows:
-	$(BENCH) run --suite $(SUITE) --steerer none --policy drifting --workers 2 --nominal
-	$(BENCH) run --suite $(SUITE) --steerer none --policy drifting --workers 2
-	$(BENCH) run --suite $(SUITE) --steerer inspo --np 32 --workers 2
-	$(BENCH) run --suite $(SUITE) --steerer best_of_n --workers 2
-	$(BENCH) run --suite $(SUITE) --steerer projection --target rollout,waypoints --workers 2
-	$(BENCH) run --suite $(SUITE) --steerer none --policy diffusion --workers 2 --nominal
-	$(BENCH) run --suite $(SUITE) --steerer none --policy diffusion --workers 2
-	$(BENCH) run --suite $(SUITE) --steerer guided --nfe 10,100 --w $(CAN_GUIDED_W) --workers 2
-	$(BENCH) run --suite $(SUITE) --steerer inspo --np 8,16 --workers 2
+	$(BENCH) run --plan plans/paper-can-image.toml --workers 2
 	$(BENCH) table --suite can --out results/can_table.md
 	$(BENCH) table --suite can --format latex --out results/can_table.tex
 
 # Held-out evidence: three generated scene sets of 20 scenes each (never the frozen 50) per task, every
 # method at its default (guided NFE 10 at the w that Tables I and II found best), tables per set.
-HELDOUT_SEEDS ?= 101 102 103
 HELDOUT_DB ?= sqlite:///results/heldout.db
 heldout: heldout-pusht heldout-can
 
 heldout-pusht: install
-	$(MAKE) --no-print-directory _heldout SUITE=pusht GUIDED=3
+	$(BENCH) run --plan plans/heldout-pusht.toml --workers 2 --db $(HELDOUT_DB)
+	$(BENCH) table --suite pusht --db $(HELDOUT_DB) --format markdown --out results/heldout_pusht.md
 
 heldout-can: install
-	$(MAKE) --no-print-directory _heldout SUITE=can GUIDED=100
-
-_heldout:
-	for s in $(HELDOUT_SEEDS); do \
-	  $(BENCH) scenes $(SUITE) --seed $$s --n 20 --workers 2 > /dev/null && \
-	  for a in "--steerer none --nominal" "--steerer none" "--steerer best_of_n" \
-	           "--steerer projection --target rollout,waypoints" "--steerer guided --nfe 10 --w $(GUIDED)" \
-	           "--steerer inspo --np 8,16,32"; do \
-	    $(BENCH) run --suite $(SUITE) --scene-seed $$s --scenes 20 $$a --workers 2 --db $(HELDOUT_DB) || exit 1; \
-	  done; done
-	$(BENCH) table --suite $(SUITE) --db $(HELDOUT_DB) --format markdown --out results/heldout_$(SUITE).md
+	$(BENCH) run --plan plans/heldout-can.toml --workers 2 --db $(HELDOUT_DB)
+	$(BENCH) table --suite can --db $(HELDOUT_DB) --format markdown --out results/heldout_can.md
 
 # The HTML report of the main database: tables, plots, one strip and one INSPO video per suite, provenance.
 report: install
-	$(BENCH) report --scene 0 --out results/report.html
+	$(BENCH) report --scene 0 --out results/report

@@ -8,6 +8,7 @@ partial row.
 from __future__ import annotations
 
 import os
+import socket
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
@@ -27,6 +28,8 @@ from sqlalchemy import (
     create_engine,
     delete,
     event,
+    func,
+    inspect,
     select,
 )
 from sqlalchemy.engine import Engine, make_url
@@ -36,7 +39,6 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 from inspo_bench.errors import UserError
 from inspo_bench.spec import config_hash as hash_config
 
-DEFAULT_URL = "sqlite:///results/inspo.db"
 SQLITE_TIMEOUT_S = 15.0  # how long a writer waits for a lock before giving up with one line
 
 
@@ -94,8 +96,60 @@ class Episode(Base):
     finished_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=now)
 
 
+class RunDriver(Base):
+    """Which driver process plays a run now (a lease renewed by its heartbeat) and how many scenes it plans:
+    a second driver on the same run stops at once, and a run whose driver died shows as stale."""
+
+    __tablename__ = "run_drivers"
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id"), primary_key=True)
+    holder: Mapped[str] = mapped_column(String(300))  # "host pid"
+    planned: Mapped[int] = mapped_column(Integer)
+    heartbeat_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=now)
+    active: Mapped[bool] = mapped_column(Boolean, default=True)
+
+
+HEARTBEAT_S = 20.0  # a playing driver renews its lease this often
+STALE_AFTER_S = 120.0  # a lease not renewed for this long belongs to a driver that died
+
+
 def resolve_url(url: str | None) -> str:
-    return url or os.environ.get("INSPO_DB") or DEFAULT_URL
+    """The URL given, else $INSPO_DB, else the default under the results folder ($INSPO_HOME)."""
+    if url is not None and not url.strip():
+        raise UserError("--db is empty: give a database URL, or leave --db out for the default")
+    return url or os.environ.get("INSPO_DB") or default_url()
+
+
+def default_url() -> str:
+    from inspo_bench.home import results_dir
+
+    return f"sqlite:///{results_dir() / 'inspo.db'}"
+
+
+def open_existing(url: str | None) -> Engine:
+    """For commands that only read: a SQLite file that does not exist is an error, never created."""
+    resolved = resolve_url(url)
+    try:
+        parsed = make_url(resolved)
+    except ArgumentError:
+        raise UserError(f"not a database URL: {safe_url(resolved)}") from None
+    sqlite = parsed.get_backend_name() == "sqlite"
+    if sqlite and parsed.database not in (None, "", ":memory:") and not Path(parsed.database).is_file():
+        raise UserError(f"no database at {parsed.database} (run `inspo-bench run` first, or give --db)")
+    try:
+        engine = create_engine(resolved, connect_args={"timeout": SQLITE_TIMEOUT_S} if sqlite else {})
+        tables = set(inspect(engine).get_table_names())
+    except (SQLAlchemyError, ImportError) as exc:
+        raise UserError(f"cannot open database {safe_url(resolved)}: {_reason(exc)}") from None
+    if not {"runs", "episodes"} <= tables:
+        raise UserError(f"{safe_url(resolved)} is not an inspo-bench results database (no runs table)")
+    return engine
+
+
+def read_leases(session: Session) -> dict[int, RunDriver]:
+    """The runs' leases; none in a database made before leases existed (read-only commands never add tables)."""
+    if not inspect(session.get_bind()).has_table(RunDriver.__tablename__):
+        return {}
+    return {d.run_id: d for d in session.scalars(select(RunDriver))}
 
 
 def safe_url(url: str) -> str:
@@ -214,6 +268,88 @@ def write_episode(engine: Engine, run_id: int, values: dict[str, Any]) -> None:
         except IntegrityError:  # the other driver's row committed between our delete and insert
             if attempt == 2:
                 raise
+
+
+def holder_id() -> str:
+    return f"{socket.gethostname()} {os.getpid()}"
+
+
+def claim_run(engine: Engine, run_id: int, planned: int, holder: str) -> None:
+    """Take the run's lease, or a UserError naming the live driver that holds it (no episode played twice)."""
+    for attempt in range(2):
+        try:
+            with Session(engine) as session, session.begin():
+                lease = session.get(RunDriver, run_id)
+                if lease is not None and lease.active and lease.holder != holder and not lease_dead(lease):
+                    raise UserError(f"run {run_id} is being played by another driver ({lease.holder}, heartbeat "
+                                    f"{seconds_since(lease.heartbeat_at):.0f} s ago); wait for it or stop it")
+                if lease is None:
+                    session.add(RunDriver(run_id=run_id, holder=holder, planned=planned))
+                else:
+                    lease.holder, lease.planned, lease.heartbeat_at, lease.active = holder, planned, now(), True
+            return
+        except IntegrityError:  # another driver inserted its lease first: read it again
+            if attempt:
+                raise
+
+
+def renew_lease(engine: Engine, run_id: int, holder: str) -> None:
+    with Session(engine) as session, session.begin():
+        lease = session.get(RunDriver, run_id)
+        if lease is not None and lease.holder == holder:
+            lease.heartbeat_at = now()
+
+
+def release_run(engine: Engine, run_id: int, holder: str) -> None:
+    with Session(engine) as session, session.begin():
+        lease = session.get(RunDriver, run_id)
+        if lease is not None and lease.holder == holder:
+            lease.active = False
+
+
+def seconds_since(moment: datetime) -> float:
+    return (now() - (moment if moment.tzinfo else moment.replace(tzinfo=UTC))).total_seconds()
+
+
+def lease_dead(lease: RunDriver) -> bool:
+    """Not renewed for STALE_AFTER_S, or held by a process of this host that no longer exists."""
+    if seconds_since(lease.heartbeat_at) > STALE_AFTER_S:
+        return True
+    host, _, pid = lease.holder.rpartition(" ")
+    return host == socket.gethostname() and pid.isdigit() and not _alive(int(pid))
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_state(run: Run, lease: RunDriver | None) -> str:
+    """The run's status as users see it: a 'running' run whose driver is gone is 'stale'."""
+    if run.status == "running" and (lease is None or not lease.active or lease_dead(lease)):
+        return "stale"
+    return run.status
+
+
+def list_runs(engine: Engine, suite: str | None = None) -> list[dict[str, Any]]:
+    """Every run (of `suite`) as a plain dict: what ran, episodes finished of planned, status as users see it."""
+    with Session(engine) as session:
+        query = select(Run).order_by(Run.id)
+        if suite:
+            query = query.where(Run.suite == suite)
+        leases = read_leases(session)
+        counts = dict(session.execute(select(Episode.run_id, func.count()).where(Episode.status == "done")
+                                      .group_by(Episode.run_id)).all())
+        return [{"id": r.id, "suite": r.suite, "steerer": r.steerer, "params": r.params, "policy": r.policy,
+                 "nominal": r.nominal, "scene_seed": r.scene_seed, "nfe": r.nfe, "finished": counts.get(r.id, 0),
+                 "planned": getattr(leases.get(r.id), "planned", None), "status": run_state(r, leases.get(r.id)),
+                 "created": r.created_at.isoformat(timespec="seconds") if r.created_at else None}
+                for r in session.scalars(query)]
 
 
 def set_run_status(engine: Engine, run_id: int, status: str) -> None:

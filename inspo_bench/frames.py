@@ -26,6 +26,7 @@ from numpy.lib.format import open_memmap
 from inspo_bench.demos import episode_bounds
 from inspo_bench.errors import UserError
 from inspo_bench.features import Feature, describe
+from inspo_bench.home import results_dir
 from inspo_bench.parallel import imap_unordered
 from inspo_bench.spec import SuiteSpec, load_suite
 
@@ -35,7 +36,7 @@ _TASKS: dict[str, Any] = {}  # one task per worker process and suite
 
 
 def cache_root() -> Path:
-    return Path(os.environ.get("INSPO_DEMO_FRAMES", "results/cache/demo_frames"))
+    return Path(os.environ.get("INSPO_DEMO_FRAMES") or results_dir() / "cache" / "demo_frames")
 
 
 def cache_dir(suite: SuiteSpec, states_digest: str, every: int = 1) -> Path:

@@ -66,3 +66,14 @@ def describe_cpu(cpuinfo: str) -> str | None:
 
 def host() -> str:
     return f"{platform.node()} ({cpu_model()}, {platform.machine()}, {os.cpu_count()} cpus, {platform.system()})"
+
+
+def available_memory() -> int | None:
+    """Bytes of memory free for new work (Linux's MemAvailable), or None where it cannot be read."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        return None
+    return None

@@ -27,6 +27,7 @@ from sqlalchemy.orm import Session
 from inspo_bench import db, registry
 from inspo_bench.episode import EpisodeResult
 from inspo_bench.errors import UserError
+from inspo_bench.home import results_dir
 from inspo_bench.identity import stored_upgrade
 from inspo_bench.provenance import git_rev, host
 from inspo_bench.scenestore import suite_scenes
@@ -39,7 +40,7 @@ VIEW_VERSION = 1  # bump when a task's debug view changes, so cached frames are 
 
 
 def frame_cache() -> Path:
-    return Path(os.environ.get("INSPO_FRAME_CACHE", "results/cache/frames"))
+    return Path(os.environ.get("INSPO_FRAME_CACHE") or results_dir() / "cache" / "frames")
 
 
 @dataclass

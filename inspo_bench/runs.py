@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import statistics
+import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
@@ -50,6 +51,51 @@ class RunSummary:
     skipped: int
     played: int
     failed: int
+    complete: bool = True  # every planned scene has a finished episode
+
+
+@dataclass
+class PreparedRun:
+    """A run checked in full (names, numbers, policy, scenes, database URL) and not yet written anywhere;
+    without its worker (a sweep checks every run first and keeps no simulator alive meanwhile)."""
+
+    recipe: Recipe
+    scenes: list[Scene]
+    config: dict[str, Any]
+    fields: dict[str, Any]
+    upgrade: Any
+    url: str
+    worker: Worker | None = None
+
+    @property
+    def label(self) -> str:
+        return f"{self.fields['suite']} / {self.fields['steerer']}"
+
+
+def prepare_run(suite_name: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
+                scene_seed: int | None, workers: int, nominal: bool, db_url: str | None, nfe: int | None = None,
+                executor: str = "local", fast: bool = False, device: str = CPU,
+                keep_worker: bool = True) -> PreparedRun:
+    """Everything `run_suite` checks before its first write; a mistake is a UserError and nothing is stored."""
+    if workers < 1:
+        raise UserError("--workers must be at least 1")
+    if executor not in EXECUTORS:
+        raise UserError(f"--executor must be one of {', '.join(EXECUTORS)}, got '{executor}'")
+    if n_scenes is not None and (isinstance(n_scenes, bool) or not isinstance(n_scenes, int) or n_scenes < 1):
+        raise UserError(f"--n-scenes must be a positive integer, got {n_scenes!r}")
+    suite = load_suite(suite_name)
+    if nfe is not None and (not isinstance(nfe, int) or isinstance(nfe, bool) or nfe < 1):
+        raise UserError(f"--nfe must be a positive integer, got {nfe!r}")
+    recipe = Recipe(str(suite.path), steerer, params, policy, nominal, nfe, fast, device)
+    torch.set_num_threads(EPISODE_THREADS)
+    worker = Worker(recipe)  # validates names, parameters and the checkpoint before anything is written
+    check_memory(worker, workers)
+    scenes, scene_set = suite_scenes(suite, n_scenes, scene_seed, workers)
+    config = run_config(worker, scene_set, scene_seed)
+    url = db.resolve_url(db_url)
+    db.open_db(url)  # a bad URL or an unwritable place is found now, before any run of a sweep plays
+    return PreparedRun(recipe, scenes, config, _run_fields(worker, config, scene_seed), stored_upgrade(worker.steerer),
+                       url, worker if keep_worker else None)
 
 
 def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
@@ -63,33 +109,75 @@ def run_suite(suite_name: str, steerer: str, params: dict[str, Any], policy: str
     `executor` says where episodes play ('local': this process or a local process pool; 'ray': actors
     on a Ray cluster). It never changes results, so it is not part of the run's identity.
     """
-    if workers < 1:
-        raise UserError("--workers must be at least 1")
-    if executor not in EXECUTORS:
-        raise UserError(f"--executor must be one of {', '.join(EXECUTORS)}, got '{executor}'")
-    suite = load_suite(suite_name)
-    if nfe is not None and (not isinstance(nfe, int) or isinstance(nfe, bool) or nfe < 1):
-        raise UserError(f"--nfe must be a positive integer, got {nfe!r}")
-    recipe = Recipe(str(suite.path), steerer, params, policy, nominal, nfe, fast, device)
-    torch.set_num_threads(EPISODE_THREADS)
-    worker = Worker(recipe)  # validates names, parameters and the checkpoint before anything is written
-    scenes, scene_set = suite_scenes(suite, n_scenes, scene_seed, workers)
-    config = run_config(worker, scene_set, scene_seed)
-    url = db.resolve_url(db_url)
+    prepared = prepare_run(suite_name, steerer, params, policy, n_scenes, scene_seed, workers, nominal, db_url, nfe,
+                           executor, fast, device)
+    return play_prepared(prepared, workers, on_start, on_episode, executor, ray_address)
+
+
+# Copies of a sampled population a planning call holds at once, at the least: the noise, its gradient, the
+# chunks and theirs, the optimizer's candidates and the rollout's features. The network's own activations come
+# on top, so the estimate is a lower bound: a population it refuses can never fit.
+POPULATION_COPIES = 8
+
+
+def check_memory(worker: Worker, workers: int) -> None:
+    """Refuse a particle count or batch whose population alone cannot fit in this machine's free memory."""
+    name = getattr(type(worker.steerer), "population", None)
+    size = worker.steerer.params().get(name) if name else None
+    available = provenance.available_memory()
+    if not isinstance(size, int) or available is None:
+        return
+    hz = worker.suite.horizons
+    need = size * hz.predict * worker.task.action_dim * 4 * POPULATION_COPIES * workers
+    if need > available:
+        raise UserError(f"--{name} {size}: the population alone needs at least {need / 2**30:.1f} GiB with "
+                        f"--workers {workers} (network activations not counted); {available / 2**30:.1f} GiB "
+                        "of memory is free here")
+
+
+def play_prepared(prepared: PreparedRun, workers: int, on_start: Callable[[int, int], None] | None = None,
+                  on_episode: Callable[[EpisodeResult], None] | None = None, executor: str = "local",
+                  ray_address: str | None = None) -> RunSummary:
+    """Find or create the run's row, take its lease and play its missing episodes, one row per episode."""
+    url, scenes = prepared.url, prepared.scenes
     engine = db.open_db(url)
+    holder = db.holder_id()
     try:
-        run = db.get_or_create_run(engine, config_hash(config), _run_fields(worker, config, scene_seed),
-                                   stored_upgrade(worker.steerer))
+        run = db.get_or_create_run(engine, config_hash(prepared.config), prepared.fields, prepared.upgrade)
+        db.claim_run(engine, run.id, len(scenes), holder)
         done = db.finished_scenes(engine, run.id)
     except SQLAlchemyError as exc:
         raise db.db_error(exc, url) from None
-    todo = [s for s in scenes if s.index not in done]
-    if on_start is not None:
-        on_start(run.id, len(todo))
-    results = _results(worker, recipe, todo, workers, executor, ray_address)
-    failed = _write_all(engine, url, run.id, results, on_episode)
-    _finish(engine, url, run.id, {s.index for s in scenes})
-    return RunSummary(run.id, len(scenes), len(scenes) - len(todo), len(todo), failed)
+    with _heartbeat(engine, run.id, holder):
+        todo = [s for s in scenes if s.index not in done]
+        if on_start is not None:
+            on_start(run.id, len(todo))
+        worker = prepared.worker or Worker(prepared.recipe)
+        results = _results(worker, prepared.recipe, todo, workers, executor, ray_address)
+        failed = _write_all(engine, url, run.id, results, on_episode)
+        complete = _finish(engine, url, run.id, {s.index for s in scenes})
+    return RunSummary(run.id, len(scenes), len(scenes) - len(todo), len(todo), failed, complete)
+
+
+@contextlib.contextmanager
+def _heartbeat(engine: Engine, run_id: int, holder: str) -> Iterator[None]:
+    """Renew the run's lease every HEARTBEAT_S while the block plays; give it up when the block ends."""
+    stop = threading.Event()
+
+    def beat() -> None:
+        while not stop.wait(db.HEARTBEAT_S):
+            with contextlib.suppress(SQLAlchemyError):  # a missed beat only risks a late 'stale'
+                db.renew_lease(engine, run_id, holder)
+
+    thread = threading.Thread(target=beat, name=f"lease-run-{run_id}", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+        with contextlib.suppress(SQLAlchemyError):
+            db.release_run(engine, run_id, holder)
 
 
 def _run_fields(worker: Worker, config: dict[str, Any], scene_seed: int | None) -> dict[str, Any]:
@@ -136,9 +224,10 @@ def _mark(engine: Engine, run_id: int, status: str) -> None:
         db.set_run_status(engine, run_id, status)
 
 
-def _finish(engine: Engine, url: str, run_id: int, planned: set[int]) -> None:
+def _finish(engine: Engine, url: str, run_id: int, planned: set[int]) -> bool:
     try:
         complete = planned <= db.finished_scenes(engine, run_id)
         db.set_run_status(engine, run_id, "finished" if complete else "incomplete")
     except SQLAlchemyError as exc:
         raise db.db_error(exc, url) from None
+    return complete

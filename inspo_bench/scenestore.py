@@ -10,6 +10,7 @@ from pathlib import Path
 
 from inspo_bench import registry
 from inspo_bench.errors import UserError
+from inspo_bench.home import results_dir
 from inspo_bench.parallel import imap_unordered
 from inspo_bench.spec import Scene, SuiteSpec, read_scenes, scenes_json
 
@@ -17,7 +18,7 @@ GENERATOR_VERSION = 1  # bump when the cache's layout changes; a task's own gene
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("INSPO_SCENE_CACHE", "results/scenes"))
+    return Path(os.environ.get("INSPO_SCENE_CACHE") or results_dir() / "scenes")
 
 
 def frozen_scenes(suite: SuiteSpec, n: int | None = None) -> tuple[list[Scene], str]:
@@ -78,11 +79,16 @@ def _write_cache(path: Path, task: str, seed: int, scenes: dict[int, Scene]) -> 
     tmp.replace(path)
 
 
+MAX_SCENE_SEED = 2**32  # a scene set's seed: what numpy's and the database's integers both hold
+
+
 def suite_scenes(suite: SuiteSpec, n: int | None, scene_seed: int | None,
                  workers: int = 1) -> tuple[list[Scene], str]:
     """Scenes for a run: frozen unless a scene seed is given; returns (scenes, scene-set id)."""
     if scene_seed is None:
         return frozen_scenes(suite, n or suite.n_scenes)
+    if isinstance(scene_seed, bool) or not isinstance(scene_seed, int) or not 0 <= scene_seed < MAX_SCENE_SEED:
+        raise UserError(f"--scene-seed must be an integer from 0 to {MAX_SCENE_SEED - 1}, got {scene_seed!r}")
     scenes = generated_scenes(suite.task, scene_seed, n or suite.n_scenes, workers)
     return scenes, generated_set_id(suite.task, scene_seed)
 

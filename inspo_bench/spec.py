@@ -176,14 +176,21 @@ def load_suite(name_or_path: str) -> SuiteSpec:
     path = Path(name_or_path)
     if path.suffix != ".toml":
         path = SUITES_DIR / f"{name_or_path}.toml"
-    if not path.is_file():
+    shown = name_or_path if len(name_or_path) <= 80 else name_or_path[:77] + "..."
+    try:
+        found = path.is_file()
+    except (OSError, ValueError):  # a name too long for a path, or with a NUL byte
+        found = False
+    if not found:
         known = ", ".join(p.stem for p in list_suites()) or "none"
-        raise UserError(f"unknown suite '{name_or_path}' (known: {known})")
+        raise UserError(f"unknown suite '{shown}' (known: {known})")
     where = f"suite file {path}"
     try:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise UserError(f"{where} is not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise UserError(f"cannot read {where}: {exc.strerror or exc}") from None
     data = validate_table(data, SUITE_SCHEMA, where)
     try:
         horizons = Horizons(**data["horizons"])

@@ -73,11 +73,22 @@ def make_steerer(name: str, suite: SuiteSpec, params: dict[str, Any]) -> Any:
 def make_policy(name: str, suite: SuiteSpec, nfe: int | None) -> GenerativePolicy:
     """The named policy for the suite; `nfe` only for a factory that takes it."""
     factory = registry.policy_factory(name)
-    if nfe is None:
-        return factory(suite)
-    if "nfe" not in inspect.signature(factory).parameters:
+    if nfe is not None and "nfe" not in _parameters(factory):
         raise UserError(f"policy '{name}' takes no --nfe (it is a one-step policy)")
-    return factory(suite, nfe=nfe)
+    try:
+        policy = factory(suite) if nfe is None else factory(suite, nfe=nfe)
+    except TypeError as exc:  # `module:attr` naming something that is no factory f(suite)
+        raise UserError(f"policy '{name}' is not a policy factory f(suite) -> GenerativePolicy ({exc})") from None
+    if not isinstance(policy, GenerativePolicy):
+        raise UserError(f"policy '{name}' returned a {type(policy).__name__}, not a GenerativePolicy")
+    return policy
+
+
+def _parameters(factory: Any) -> Any:
+    try:
+        return inspect.signature(factory).parameters
+    except (TypeError, ValueError):  # a builtin without a signature
+        return {}
 
 
 class Worker:

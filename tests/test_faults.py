@@ -109,7 +109,7 @@ def test_nan_gradient_step_moves_nothing() -> None:
 
 def test_a_nan_policy_run_records_failed_rows_that_show_reports(cli) -> None:
     code, out, _ = cli("run", "--suite", "smoke", "--policy", "doubles:nan_everywhere_policy")
-    assert code == 0 and "2 failed" in out
+    assert code == 3 and "2 failed" in out
     code, shown, _ = cli("show", "1")
     assert code == 0 and "NonFiniteActions" in shown
 
@@ -145,7 +145,7 @@ def test_sigterm_stops_the_driver_and_its_workers_and_saves_the_status(tmp_path:
         workers = _children(proc.pid)
         assert len(workers) >= 2, "the run should have started its worker processes"
         proc.send_signal(signal.SIGTERM)  # the driver alone, as `kill PID` or a scheduler sends it
-        assert proc.wait(timeout=10) == 130, "the driver stops without waiting for the episodes in flight"
+        assert proc.wait(timeout=10) == 3, "the driver stops without waiting for the episodes in flight"
         deadline = time.monotonic() + 10
         while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
             time.sleep(0.1)

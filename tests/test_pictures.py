@@ -134,15 +134,16 @@ def test_plots_of_a_sweep_and_the_tradeoff(cli, smoke_db: Path, isolated: Path) 
 
 
 def test_report_is_one_page_that_a_browser_shows(cli, smoke_db: Path, isolated: Path) -> None:
-    code, _, err = cli("report", "--scene", "1", "--size", "64", "--frames", "3", "--out", "site/report.html")
+    code, _, err = cli("report", "--scene", "1", "--size", "64", "--frames", "3", "--out", "site")
     assert code == 0, err
-    page = (isolated / "site/report.html").read_text()
+    page = (isolated / "site/index.html").read_text()
     assert page.count("<table>") == 3  # the smoke table, INSPO paired against the unsteered run, provenance
     assert "Paired on the shared scenes" in page
     images = re.findall(r"<img alt='([^']+)' src='data:image/png;base64,", page)
     assert "trajectory strip" in images and "smoke_frozen_tradeoff" in images
-    videos = re.findall(r"<a href='(videos/[^']+\.mp4)'>", page)
+    videos = re.findall(r"<video controls preload='metadata' src='(videos/[^']+\.mp4)'>", page)
     assert len(videos) == 1 and (isolated / "site" / videos[0]).stat().st_size > 1000
+    assert page.count("<div class='scroll'><table>") == 3, "wide tables scroll in their own box"
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
         if os.environ.get("INSPO_REQUIRE_BROWSER"):
@@ -150,8 +151,16 @@ def test_report_is_one_page_that_a_browser_shows(cli, smoke_db: Path, isolated: 
         pytest.skip("no chromium here (CI installs Debian's)")
     shot = isolated / "shot.png"
     subprocess.run([browser, "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={shot}",
-                    "--window-size=1280,1600", (isolated / "site/report.html").as_uri()],
+                    "--window-size=1280,1600", (isolated / "site/index.html").as_uri()],
                    check=True, capture_output=True, timeout=120)
     assert _not_blank(shot)
     top = np.asarray(Image.open(shot).convert("L"))[:400]
     assert (top < 128).mean() > 0.005  # text and table lines near the top: the page rendered, not a blank
+
+
+def test_an_inline_report_is_one_file_with_its_video_inside(cli, smoke_db: Path, isolated: Path) -> None:
+    code, _, err = cli("report", "--scene", "1", "--size", "64", "--frames", "3", "--inline", "--out", "one.html")
+    assert code == 0, err
+    page = (isolated / "one.html").read_text()
+    assert page.count("<video controls preload='metadata' src='data:video/mp4;base64,") == 1
+    assert not (isolated / "videos").exists() and not (isolated / "report_files").exists()

@@ -71,7 +71,13 @@ def test_two_drivers_write_different_runs_at_once(pg_admin: str, tmp_path: Path)
 
 def test_two_drivers_racing_on_one_run_never_duplicate_an_episode(pg_admin: str, tmp_path: Path) -> None:
     url = fresh_database(pg_admin)
-    _finish(*[_driver(url, "none", tmp_path) for _ in range(2)])
+    codes = []
+    for proc in [_driver(url, "none", tmp_path) for _ in range(2)]:
+        _, err = proc.communicate(timeout=300)
+        codes.append(proc.returncode)
+        # the second driver either finds the run done or stops at once naming the lease's holder
+        assert proc.returncode == 0 or (proc.returncode == 2 and b"being played by another driver" in err), err
+    assert 0 in codes
     assert _query(url, "SELECT COUNT(*) FROM runs") == [(1,)]
     rows = _query(url, "SELECT scene_index, status FROM episodes ORDER BY scene_index")
     assert rows == [(i, "done") for i in range(4)]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sqlite3
-import sys
 from pathlib import Path
 
 import pytest
@@ -75,7 +74,7 @@ def test_interrupted_run_resumes_with_no_duplicate_and_no_missing_episode(cli, i
 
     monkeypatch.setattr(runs.db, "write_episode", write_then_interrupt)
     code, _, err = cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "3")
-    assert code == 130 and "resume" in err
+    assert code == 3 and "resume" in err
     assert _rows(isolated / "test.db", "select status from runs") == [("interrupted",)]
     assert _rows(isolated / "test.db", "select count(*) from episodes") == [(1,)]
     code, out, _ = cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "3")
@@ -85,7 +84,7 @@ def test_interrupted_run_resumes_with_no_duplicate_and_no_missing_episode(cli, i
 
 def test_an_exception_in_an_episode_is_a_failed_row_and_the_run_goes_on(cli, isolated: Path) -> None:
     code, out, _ = cli("run", "--suite", "pusht", "--policy", "doubles:failing_policy", "--scenes", "4")
-    assert code == 0
+    assert code == 3, "an episode failed: exit code 3"
     rows = _rows(isolated / "test.db", "select status, error from episodes")
     statuses = [r[0] for r in rows]
     assert "failed" in statuses and len(rows) == 4
@@ -119,6 +118,5 @@ def test_locked_database_is_one_line_and_exit_2(cli, isolated: Path, monkeypatch
 
 
 def test_progress_in_a_log_file_is_plain_lines(cli, isolated: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(sys.modules["inspo_bench.cli.app"], "LOG_EVERY_S", 0.0)
     code, _, err = cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "2")
-    assert code == 0 and ": 1/2  " in err and ": 2/2  " in err
+    assert code == 0 and "scene 0 (1/2) done" in err and "scene 1 (2/2) done" in err

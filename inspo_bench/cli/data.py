@@ -12,6 +12,7 @@ from rich.table import Table
 from inspo_bench.cli import app as cli_app
 from inspo_bench.cli.app import DeviceOption, app, err, out, progress_bar
 from inspo_bench.errors import UserError
+from inspo_bench.home import results_dir
 
 
 @app.command()
@@ -80,7 +81,7 @@ def demos(
                                                  "task's, 200; Lift 55 as in the paper).")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Dataset seed (start states and expert noise).")] = 0,
     workers: Annotated[int, typer.Option("--workers", help="Processes.")] = 2,
-    out_path: Annotated[Path | None, typer.Option("--out", help="npz path (default results/demos/...).")] = None,
+    out_path: Annotated[Path | None, typer.Option("--out", help="npz path (default $INSPO_HOME/demos/...).")] = None,
     perturb: Annotated[float, typer.Option("--perturb", help="Perturb the arm's executed position commands by "
                                            "a wander of up to this std (action units) while recording the "
                                            "expert's own (DART; LIBERO-Spatial). 0: none.")] = 0.0,
@@ -96,7 +97,7 @@ def demos(
     if episodes is None:
         episodes = task_package(task).demo_episodes
     demo_lib.check_request(task, episodes, workers, perturb, sweep)
-    path = out_path or Path("results/demos") / f"{task}-{episodes}-seed{seed}.npz"
+    path = out_path or results_dir() / "demos" / f"{task}-{episodes}-seed{seed}.npz"
     stats = {"ok": 0, "n": 0}
 
     with progress_bar() as progress:

@@ -9,6 +9,7 @@ import typer
 
 from inspo_bench.cli.app import DbOption, app, out, progress_bar
 from inspo_bench.errors import UserError
+from inspo_bench.home import results_dir
 
 SuiteOption = Annotated[str | None, typer.Option("--suite", help="Suite name.")]
 SceneSeedOption = Annotated[int | None, typer.Option("--scene-seed", help="Runs on generated scene set S "
@@ -55,14 +56,14 @@ def figure(
     scene_seed: SceneSeedOption = None,
     n_scenes: ScenesOption = None,
     out_path: Annotated[Path | None, typer.Option("--out", help="PNG to write (default "
-                                                                "results/figures/SUITE_sceneK.png).")] = None,
+                                                                "$INSPO_HOME/figures/SUITE_sceneK.png).")] = None,
     db_url: DbOption = None,
 ) -> None:
     """A trajectory strip: one row per method on one scene, re-simulated from the database."""
     from inspo_bench import db
     from inspo_bench.report import gallery
 
-    engine = db.open_db(db_url)
+    engine = db.open_existing(db_url)
     _check_scene(scene, n_scenes)
     ids = _run_ids(runs)
     if ids is None and suite is None:
@@ -73,7 +74,7 @@ def figure(
     if ids and scene_seed is not None and chosen[0].scene_seed != scene_seed:
         raise UserError(f"run {chosen[0].id} is not on scene seed {scene_seed}")
     where = "" if chosen[0].scene_seed is None else f"_seed{chosen[0].scene_seed}"
-    path = out_path or Path("results/figures") / f"{chosen[0].suite}{where}_scene{scene}.png"
+    path = out_path or results_dir() / "figures" / f"{chosen[0].suite}{where}_scene{scene}.png"
     _check_suffix(path, (".png",), "--out")
     image = _strip(engine, chosen, scene, frames, size)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,7 +102,7 @@ def video(
     fps: Annotated[int, typer.Option("--fps", help="Frames per second.", min=1, max=60)] = VIDEO_FPS,
     size: SizeOption = VIDEO_SIZE,
     out_path: Annotated[Path | None, typer.Option("--out", help="File to write (default "
-                                                                "results/videos/runN_sceneK.FORMAT).")] = None,
+                                                                "$INSPO_HOME/videos/runN_sceneK.FORMAT).")] = None,
     db_url: DbOption = None,
 ) -> None:
     """One episode as a video with the plan overlay and a caption (method, step, violation)."""
@@ -111,9 +112,9 @@ def video(
     if fmt not in ("mp4", "gif"):
         raise UserError(f"--format must be mp4 or gif, got {fmt!r}")
     _check_scene(scene, None)
-    engine = db.open_db(db_url)
+    engine = db.open_existing(db_url)
     (run,) = gallery.runs_by_id(engine, [run_id], None)
-    path = out_path or Path("results/videos") / f"run{run_id}_scene{scene}.{fmt}"
+    path = out_path or results_dir() / "videos" / f"run{run_id}_scene{scene}.{fmt}"
     _check_suffix(path, (f".{fmt}",), "--out")
     with progress_bar() as bar:
         task = bar.add_task(f"run {run_id} scene {scene}", total=1, info="replaying")
@@ -126,7 +127,8 @@ def video(
 def plots(
     suite: SuiteOption = None,
     scene_seed: SceneSeedOption = None,
-    out_dir: Annotated[Path, typer.Option("--out", help="Folder for the PNGs.")] = Path("results/plots"),
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Folder for the PNGs (default "
+                                                    "$INSPO_HOME/plots).")] = None,
     db_url: DbOption = None,
 ) -> None:
     """Score against planning time, CR against N_p, CR and score against w: per suite and scene set."""
@@ -134,9 +136,10 @@ def plots(
     from inspo_bench.report.plots import suite_plots
     from inspo_bench.report.tables import score_label, summary_frame
 
-    frame = _rows(summary_frame(db.open_db(db_url), suite), scene_seed)
+    frame = _rows(summary_frame(db.open_existing(db_url), suite), scene_seed)
+    folder = out_dir or results_dir() / "plots"
     for (name, scene_set), group in frame.groupby(["suite", "scene_set"], sort=False):
-        for path in suite_plots(group, f"{name}, {scene_set}", score_label(group["task"].iloc[0]), out_dir):
+        for path in suite_plots(group, f"{name}, {scene_set}", score_label(group["task"].iloc[0]), folder):
             out.print(f"wrote {path}", highlight=False)
 
 
@@ -179,10 +182,31 @@ def report(
     frames: Annotated[int, typer.Option("--frames", help="Frames per strip row.", min=2, max=20)] = 6,
     size: SizeOption = 128,
     videos: Annotated[bool, typer.Option("--videos/--no-videos", help="One video per suite (INSPO's run).")] = True,
-    out_path: Annotated[Path, typer.Option("--out", help="The HTML page.")] = Path("results/report.html"),
+    inline: Annotated[bool, typer.Option("--inline/--no-inline", help="One HTML file with the videos embedded "
+                                         "(--out names the file) instead of a folder.")] = False,
+    out_path: Annotated[Path | None, typer.Option("--out", help="The report's folder (the page is "
+                                                  "FOLDER/index.html; default $INSPO_HOME/report), or with "
+                                                  "--inline the HTML file (default $INSPO_HOME/report.html).")]
+    = None,
     db_url: DbOption = None,
 ) -> None:
-    """One self-contained HTML page: tables, plots, one strip and one video per suite, provenance."""
+    """An HTML report: tables, plots, one strip and one video per suite, provenance; a folder or one file."""
+    import tempfile
+
+    if inline:
+        page_path = out_path or results_dir() / "report.html"
+        with tempfile.TemporaryDirectory(prefix="inspo-report-") as media:
+            _write_report(page_path, Path(media), db_url, suite, scene, scene_seed, frames, size, videos, True)
+    else:
+        folder = out_path or results_dir() / "report"
+        if folder.suffix == ".html":
+            raise UserError(f"--out {folder}: without --inline the report is a folder (its page FOLDER/index.html); "
+                            "give a folder, or add --inline for one file")
+        _write_report(folder / "index.html", folder, db_url, suite, scene, scene_seed, frames, size, videos, False)
+
+
+def _write_report(page_path: Path, folder: Path, db_url: str | None, suite: str | None, scene: int,
+                  scene_seed: int | None, frames: int, size: int, videos: bool, inline: bool) -> None:
     import pandas as pd
 
     from inspo_bench import db
@@ -190,13 +214,14 @@ def report(
     from inspo_bench.report.plots import suite_plots
     from inspo_bench.report.tables import display_rows, score_label, summary_frame
 
-    engine = db.open_db(db_url)
+    engine = db.open_existing(db_url)
     frame = _rows(summary_frame(engine), scene_seed)
     if suite:
         frame = frame[frame["suite"].isin([s.strip() for s in suite.split(",")])]
         if frame.empty:
             raise UserError(f"no finished runs of suite(s) {suite}")
-    folder = out_path.parent
+    _writable(folder)
+    _writable(page_path.parent)
     sections = []
     for (name, scene_set), group in frame.groupby(["suite", "scene_set"], sort=False):
         label = score_label(group["task"].iloc[0])
@@ -208,10 +233,21 @@ def report(
         try:  # a suite whose runs cannot be pictured still gets its table and plots
             _pictures(engine, section, name, scene_set, seed, scene, frames, size, videos, folder)
         except UserError as exc:
-            out.print(f"{name}, {scene_set}: no strip or video ({exc})", highlight=False)
+            out.print(f"{name}, {scene_set}: no strip or video ({exc})")
         sections.append(section)
     listed = gallery.runs_by_id(engine, sorted(frame["run_id"].astype(int)), None)
     provenance = html.provenance_rows(listed, {r.id: gallery.run_label(r, ", ") for r in listed})
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(html.page("inspo-bench report", sections, provenance, db.safe_url(db.resolve_url(db_url))))
-    out.print(f"wrote {out_path}", highlight=False)
+    page_path.write_text(html.page("inspo-bench report", sections, provenance, db.safe_url(db.resolve_url(db_url)),
+                                   folder, inline))
+    out.print(f"wrote {page_path}")
+
+
+def _writable(folder: Path) -> None:
+    """The folder exists and takes files, or one line saying why not."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".inspo-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UserError(f"cannot write to {folder}: {exc.strerror or exc}") from None

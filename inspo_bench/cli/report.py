@@ -12,12 +12,14 @@ from rich.table import Table
 from inspo_bench.cli.app import DbOption, DeviceOption, app, out, print_table, progress_bar
 from inspo_bench.cli.run import numbers
 from inspo_bench.errors import UserError
+from inspo_bench.home import results_dir
 
 
 @app.command()
 def table(
     suite: Annotated[str | None, typer.Option("--suite", help="Only this suite.")] = None,
-    fmt: Annotated[str, typer.Option("--format", help="rich | markdown | latex | csv")] = "rich",
+    fmt: Annotated[str, typer.Option("--format", help="rich | markdown | latex | csv | json (csv and json "
+                                                     "with run ids)")] = "rich",
     out_path: Annotated[Path | None, typer.Option("--out", help="Also write the table to this file.")] = None,
     columns: Annotated[str | None, typer.Option("--columns", help="Extra columns: planner (control steps with no "
                                                 "feasible particle, verified backups, unverified fallbacks, "
@@ -36,12 +38,12 @@ def table(
     extra = _names(columns or "")
     if set(extra) - set(tables.COLUMN_SETS):
         raise UserError(f"--columns must be among {', '.join(tables.COLUMN_SETS)}, got '{columns}'")
-    frame = tables.summary_frame(db.open_db(db_url), suite, pool)
+    frame = tables.summary_frame(db.open_existing(db_url), suite, pool)
     if frame.empty:
         raise UserError(f"no finished episodes of a constrained run{f' for suite {suite}' if suite else ''} in "
                         f"{db.safe_url(db.resolve_url(db_url))} (nominal runs only fill the parentheses)")
-    if fmt == "csv":
-        parts = [tables.to_csv(frame)]
+    if fmt in ("csv", "json"):
+        parts = [tables.to_csv(frame) if fmt == "csv" else tables.to_json(frame)]
         sys.stdout.write(parts[0])
     else:
         groups = list(frame.groupby(["suite", "scene_set"], sort=False))
@@ -127,8 +129,8 @@ def bench(
     methods: Annotated[str, typer.Option("--methods", help="Compared methods, a comma list of drifting, diffusion, "
                                          "flow, guided-10, guided-100, best-of-n, projection (default: all); "
                                          "INSPO always runs.")] = "",
-    out_dir: Annotated[Path, typer.Option("--out", help="Directory for the CSV, Markdown, JSON and PNG files.")]
-    = Path("results/bench"),
+    out_dir: Annotated[Path | None, typer.Option("--out", help="Directory for the CSV, Markdown, JSON and PNG "
+                                                "files (default $INSPO_HOME/bench).")] = None,
 ) -> None:
     """Time every steerer's planning call on recorded problems: latency, ratios, INSPO's limit, scaling."""
     from inspo_bench.bench import BenchConfig, run_benchmark, stage_count
@@ -157,29 +159,31 @@ def bench(
     for line in benchmark.summary_lines(report):
         out.print(line, highlight=False)
     out.print(f"machine: {report.machine['cpu']}, {report.machine['host']}, {threads} torch threads")
-    for path in benchmark.write_files(report, out_dir):
+    for path in benchmark.write_files(report, out_dir or results_dir() / "bench"):
         out.print(f"wrote {path}")
 
 
 @app.command()
-def show(run_id: Annotated[int, typer.Argument(help="Run id (see `table`).")], db_url: DbOption = None) -> None:
+def show(run_id: Annotated[int, typer.Argument(help="Run id (see `inspo-bench runs`).")],
+         db_url: DbOption = None) -> None:
     """Show one run's configuration, provenance and episodes."""
     from sqlalchemy import select
     from sqlalchemy.orm import Session
 
     from inspo_bench import db
 
-    engine = db.open_db(db_url)
+    engine = db.open_existing(db_url)
     with Session(engine) as session:
         run_row = session.get(db.Run, run_id)
         if run_row is None:
             raise UserError(f"no run {run_id} in {db.safe_url(db.resolve_url(db_url))}")
         episodes = list(session.scalars(select(db.Episode).where(db.Episode.run_id == run_id)
                                         .order_by(db.Episode.scene_index)))
+        lease = db.read_leases(session).get(run_id)
     info = Table(title=f"run {run_id}", show_header=False)
     for key in ("suite", "steerer", "params", "policy", "checkpoint_sha256", "nominal", "scene_seed", "nfe",
                 "status", "git_rev", "host", "created_at", "finished_at", "config_hash"):
-        info.add_row(key, str(getattr(run_row, key)))
+        info.add_row(key, db.run_state(run_row, lease) if key == "status" else str(getattr(run_row, key)))
     info.add_row("versions", ", ".join(f"{k} {v}" for k, v in run_row.versions.items()))
     out.print(info)
     eps = Table(title=f"{len(episodes)} episodes")
@@ -230,6 +234,6 @@ def compare(
     from inspo_bench import db
     from inspo_bench.report.compare import compare_runs, comparison_rows, summary_line
 
-    result = compare_runs(db.open_db(db_url), run_a, run_b)
+    result = compare_runs(db.open_existing(db_url), run_a, run_b)
     print_table(f"run {run_a} vs run {run_b}", *comparison_rows(result))
     out.print(summary_line(result), highlight=False)

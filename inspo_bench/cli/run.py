@@ -1,4 +1,5 @@
-"""`inspo-bench run`: one run per combination of comma-list values; the steerer flags come from the configs.
+"""`inspo-bench run`: one run per combination of comma-list values (or per entry of a plan file); every run of
+the sweep is checked before the first episode plays. The steerer flags come from the steerers' configs.
 
 Every parameter declared in a registered steerer's config is a flag (`lambda_c` -> `--lambda-c`) that
 takes one value or a comma list; the runs are the cartesian product of all lists given.
@@ -8,14 +9,15 @@ from __future__ import annotations
 
 import inspect
 import json
-from functools import partial
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from inspo_bench import registry
-from inspo_bench.cli.app import DbOption, DeviceOption, app, out, progress_bar
+from inspo_bench.cli.app import EXIT_INCOMPLETE, DbOption, DeviceOption, app, err, out, progress_bar
 from inspo_bench.errors import UserError
+from inspo_bench.plans import RunSpec, read_plan
 from inspo_bench.steer.config import declared, flag_name
 
 
@@ -56,72 +58,138 @@ def sweep(options: dict[str, str | None], extra: dict[str, Any]) -> list[dict[st
     return combos
 
 
-def steerer_parameters() -> dict[str, str]:
-    """Parameter name -> help text, over every registered steerer (a shared name keeps its first help)."""
-    found: dict[str, str] = {}
+def steerer_parameters() -> dict[str, tuple[str, str]]:
+    """Parameter name -> (help text with each steerer's default, help panel), over every registered steerer."""
+    takers: dict[str, list[tuple[str, Any]]] = {}
+    helps: dict[str, str] = {}
     for name in registry.STEERERS:
-        steerer_cls = registry.steerer_class(name)
-        for f in declared(steerer_cls.Config):
-            found.setdefault(f.name, f"{f.metadata['help']} Comma list: a sweep.")
+        for f in declared(registry.steerer_class(name).Config):
+            takers.setdefault(f.name, []).append((name, f.default))
+            helps.setdefault(f.name, f.metadata["help"])
+    found = {}
+    for param, steerers in takers.items():
+        defaults = ", ".join(f"{s} {_shown(d)}" for s, d in steerers)
+        panel = f"Steerer {steerers[0][0]}" if len(steerers) == 1 else "Steerers " + ", ".join(s for s, _ in steerers)
+        found[param] = (f"{helps[param]} Comma list: a sweep. Default: {defaults} (a suite may set its own).", panel)
     return found
 
 
-def run(suite: str, steerer: str = "none", policy: str | None = None, n_scenes: int | None = None,
+def _shown(value: Any) -> str:
+    return json.dumps(value) if isinstance(value, str | bool) or value is None else str(value)
+
+
+def run(suite: str | None = None, steerer: str = "none", policy: str | None = None, n_scenes: int | None = None,
         scene_seed: int | None = None, workers: int = 1, nominal: bool = False, nfe: str | None = None,
         param: list[str] | None = None, executor: str = "local", ray_address: str | None = None,
-        db_url: str | None = None, fast: bool = False, device: str = "cpu", **steerer_options: str | None) -> None:
-    """Run (or resume) a suite through a steerer, one database row per episode; comma lists sweep."""
-    from inspo_bench.runs import run_suite
+        db_url: str | None = None, fast: bool = False, device: str = "cpu", plan: Path | None = None,
+        **steerer_options: str | None) -> None:
+    """Run (or resume) a suite through a steerer, one database row per episode; comma lists sweep; --plan runs
+    a plan file's list of runs. Exit code 3 when an episode failed or a run did not finish."""
+    from inspo_bench.runs import prepare_run
 
-    if n_scenes is not None and n_scenes < 1:
-        raise UserError("--scenes must be at least 1")
+    if plan is not None:
+        specs = _plan_specs(plan, suite, steerer_options, param)
+    elif suite is None:
+        raise UserError("run needs --suite (or --plan FILE.toml)")
+    else:
+        specs = _command_specs(suite, steerer, policy, n_scenes, scene_seed, nominal, nfe, fast, device,
+                               steerer_options, param)
+    prepared = []
+    with _checking(len(specs)) as check:
+        for spec in specs:  # every run of the sweep checked before the first episode of any
+            prepared.append(prepare_run(spec.suite, spec.steerer, spec.params, spec.policy, spec.n_scenes,
+                                        spec.scene_seed, workers, spec.nominal, db_url, spec.nfe, executor,
+                                        spec.fast, spec.device, keep_worker=len(specs) == 1))
+            check()
+    if any(spec.fast for spec in specs):
+        err.print("--fast: the first planning calls of each worker compile the network (minutes on a 2-core CPU: "
+                  "about 4 min on smoke); no episode's time includes it")
+    incomplete = [_play_one(p, spec.label, workers, executor, ray_address) for p, spec in zip(prepared, specs,
+                                                                                                strict=True)]
+    if len(specs) > 1:
+        out.print(f"{len(specs)} runs: {len(specs) - sum(incomplete)} complete, {sum(incomplete)} not")
+    if any(incomplete):
+        raise typer.Exit(EXIT_INCOMPLETE)
+
+
+def _command_specs(suite: str, steerer: str, policy: str | None, n_scenes: int | None, scene_seed: int | None,
+                   nominal: bool, nfe: str | None, fast: bool, device: str, steerer_options: dict[str, str | None],
+                   param: list[str] | None) -> list[RunSpec]:
     combos = sweep(steerer_options, parse_params(param or []))
-    for nfe_value in numbers("nfe", nfe) or [None]:
-        for params in combos:
-            label = ", ".join(f"{k}={v}" for k, v in params.items()) + (f" nfe={nfe_value}" if nfe_value else "")
-            _run_one(suite, steerer, params, policy, n_scenes, scene_seed, workers, nominal, db_url, nfe_value,
-                     label, partial(run_suite, executor=executor, ray_address=ray_address, fast=fast,
-                                                  device=device))
+    return [RunSpec(suite, steerer, params, policy, n_scenes, scene_seed, nominal, nfe_value, fast, device)
+            for nfe_value in numbers("nfe", nfe) or [None] for params in combos]
+
+
+def _plan_specs(plan: Path, suite: str | None, steerer_options: dict[str, str | None],
+                param: list[str] | None) -> list[RunSpec]:
+    given = [f"--{flag_name(k)}" for k, v in steerer_options.items() if v is not None] + (["--param"] if param else [])
+    if suite is not None or given:
+        raise UserError(f"--plan names every run itself: leave out {(['--suite'] if suite else []) + given}"[:200])
+    return read_plan(plan)
+
+
+class _checking:
+    """A short bar while a sweep's runs are checked (loading each policy and simulator takes a moment)."""
+
+    def __init__(self, total: int) -> None:
+        self.total = total
+        self.progress = progress_bar() if total > 1 and err.is_terminal else None
+
+    def __enter__(self) -> Any:
+        if self.progress is None:
+            return lambda: None
+        self.progress.start()
+        task = self.progress.add_task("checking the runs", total=self.total, info="")
+        return lambda: self.progress.advance(task)
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.progress is not None:
+            self.progress.stop()
 
 
 def _option(name: str, annotation: Any, default: Any) -> inspect.Parameter:
     return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=annotation)
 
 
-def _signature() -> inspect.Signature:
-    """run's fixed options, then one `--flag` per steerer parameter."""
-    fixed = [
-        _option("suite", Annotated[str, typer.Option("--suite", help="Suite name or path to a suite TOML file.")],
-                inspect.Parameter.empty),
-        _option("steerer", Annotated[str, typer.Option("--steerer", help=" | ".join(registry.STEERERS) +
-                                                       " (or module:Class).")], "none"),
-        _option("policy", Annotated[str | None, typer.Option("--policy", help="Policy name (default: the "
-                                                             "steerer's), or module:factory.")], None),
-        _option("n_scenes", Annotated[int | None, typer.Option("--scenes", help="First N scenes (default: all).")],
-                None),
-        _option("scene_seed", Annotated[int | None, typer.Option("--scene-seed", help="Use generated scene set S.")],
-                None),
-        _option("workers", Annotated[int, typer.Option("--workers", help="Episode processes (1 = serial).")], 1),
-        _option("nominal", Annotated[bool, typer.Option("--nominal", help="Constraints off: the nominal "
-                                                        "reference.")], False),
-        _option("nfe", Annotated[str | None, typer.Option("--nfe", help="Multi-step policies: sampler steps "
-                                                          "(Diffusion: 100 DDPM, fewer DDIM). Comma list.")], None),
-        _option("param", Annotated[list[str] | None, typer.Option("--param", help="A module:Class steerer's "
-                                                                  "parameter KEY=VALUE.")], None),
-        _option("executor", Annotated[str, typer.Option("--executor", help="local (processes here) | ray "
-                                                        "(a Ray cluster).")], "local"),
-        _option("ray_address", Annotated[str | None, typer.Option("--ray-address", help="Ray cluster (default "
-                                                                  "$RAY_ADDRESS; 'auto': the running one; none: "
-                                                                  "start a local one).")], None),
-        _option("db_url", DbOption, None),
-        _option("fast", Annotated[bool, typer.Option("--fast", help="The policy's U-Net as compiled GEMMs, "
-                                                     "INSPO's iterations as compiled graphs "
-                                                     "(docs/latency.md): a run of its own.")], False),
-        _option("device", DeviceOption, "cpu"),
+def _fixed_options() -> list[inspect.Parameter]:
+    text = {
+        "suite": "Suite name or path to a suite TOML file.",
+        "steerer": " | ".join(registry.STEERERS) + " (or module:Class); `inspo-bench steerers` lists them.",
+        "policy": "Policy name (default: the steerer's), or module:factory; `inspo-bench policies` lists them.",
+        "n_scenes": "First N scenes (default: all).",
+        "scene_seed": "Use generated scene set S (0 to 2^32 - 1) instead of the frozen scenes.",
+        "workers": "Episode processes (1 = serial).",
+        "nominal": "Constraints off: the nominal reference.",
+        "nfe": "Multi-step policies: sampler steps (Diffusion: 100 DDPM, fewer DDIM). Comma list.",
+        "param": "A module:Class steerer's parameter KEY=VALUE.",
+        "executor": "local (processes here) | ray (a Ray cluster).",
+        "ray_address": "Ray cluster (default $RAY_ADDRESS; 'auto': the running one; none: start a local one).",
+        "fast": "The policy's U-Net as compiled GEMMs, INSPO's iterations as compiled graphs (docs/latency.md): "
+                "a run of its own.",
+        "plan": "A plan file (plans/*.toml): its list or grid of runs, checked first, one exit code.",
+    }
+
+    def opt(name: str, kind: Any, default: Any, *flags: str) -> inspect.Parameter:
+        return _option(name, Annotated[kind, typer.Option(*flags, help=text[name])], default)
+
+    return [
+        opt("suite", str | None, None, "--suite"), opt("steerer", str, "none", "--steerer"),
+        opt("policy", str | None, None, "--policy"), opt("n_scenes", int | None, None, "--n-scenes", "--scenes"),
+        opt("scene_seed", int | None, None, "--scene-seed"), opt("workers", int, 1, "--workers"),
+        opt("nominal", bool, False, "--nominal/--no-nominal"), opt("nfe", str | None, None, "--nfe"),
+        opt("param", list[str] | None, None, "--param"), opt("executor", str, "local", "--executor"),
+        opt("ray_address", str | None, None, "--ray-address"), _option("db_url", DbOption, None),
+        opt("fast", bool, False, "--fast/--no-fast"), _option("device", DeviceOption, "cpu"),
+        opt("plan", Path | None, None, "--plan"),
     ]
-    derived = [_option(name, Annotated[str | None, typer.Option(f"--{flag_name(name)}", help=text)], None)
-               for name, text in steerer_parameters().items()]
-    return inspect.Signature([*fixed, *derived])
+
+
+def _signature() -> inspect.Signature:
+    """run's fixed options, then one `--flag` per steerer parameter, in a help panel per steerer."""
+    derived = [_option(name, Annotated[str | None, typer.Option(f"--{flag_name(name)}", help=text,
+                                                                 rich_help_panel=panel)], None)
+               for name, (text, panel) in steerer_parameters().items()]
+    return inspect.Signature([*_fixed_options(), *derived])
 
 
 run.__signature__ = _signature()  # type: ignore[attr-defined]
@@ -129,17 +197,23 @@ run.__annotations__ = {p.name: p.annotation for p in run.__signature__.parameter
 app.command(name="run")(run)
 
 
-def _run_one(suite: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
-             scene_seed: int | None, workers: int, nominal: bool, db_url: str | None, nfe: Any, label: str,
-             run_suite: Any) -> None:
-    tally = {"n": 0, "score": 0.0, "viol": 0, "failed": 0}
-    progress = progress_bar()
+def _play_one(prepared: Any, label: str, workers: int, executor: str, ray_address: str | None) -> bool:
+    """Play one checked run with a bar on a terminal, a line per episode otherwise; True if it did not finish."""
+    from inspo_bench.runs import play_prepared
+
+    tally = {"n": 0, "score": 0.0, "viol": 0, "failed": 0, "todo": 0, "run": 0}
+    logging = not err.is_terminal
+    progress = None if logging else progress_bar()
     bar = None
 
     def on_start(run_id: int, todo: int) -> None:
         nonlocal bar
-        progress.start()  # only once names, numbers, scenes and the database have been validated
-        bar = progress.add_task(f"run {run_id}: {suite} / {steerer} {label}".strip(), total=todo, info="")
+        tally["todo"], tally["run"] = todo, run_id
+        if progress is not None:
+            progress.start()
+            bar = progress.add_task(f"run {run_id}: {prepared.label} {label}".strip(), total=todo, info="")
+        else:
+            err.print(f"run {run_id}: {prepared.label} {label}: {todo} episodes to play".replace("  ", " "))
 
     def on_episode(result: Any) -> None:
         tally["n"] += 1
@@ -147,12 +221,21 @@ def _run_one(suite: str, steerer: str, params: dict[str, Any], policy: str | Non
         tally["viol"] += int(result.violated)
         tally["failed"] += int(result.status == "failed")
         info = f"score {tally['score'] / tally['n']:.1f}  CR {100 * tally['viol'] / tally['n']:.0f}%"
-        progress.update(bar, advance=1, info=info + (f"  failed {tally['failed']}" if tally["failed"] else ""))
+        if progress is not None:
+            progress.update(bar, advance=1, info=info + (f"  failed {tally['failed']}" if tally["failed"] else ""))
+        else:
+            err.print(f"run {tally['run']}: scene {result.scene_index} ({tally['n']}/{tally['todo']}) "
+                      f"{result.status}, score {result.score:.1f}, violated {'yes' if result.violated else 'no'}, "
+                      f"{result.wall_s:.1f} s")
 
     try:
-        summary = run_suite(suite, steerer, params, policy, n_scenes, scene_seed, workers, nominal, db_url,
-                            on_start, on_episode, nfe=nfe)
+        summary = play_prepared(prepared, workers, on_start, on_episode, executor, ray_address)
     finally:
-        progress.stop()
-    out.print(f"run {summary.run_id}: {summary.played} episodes played, {summary.skipped} already done"
+        if progress is not None:
+            progress.stop()
+    mean = f", mean score {tally['score'] / tally['n']:.1f}, CR {100 * tally['viol'] / tally['n']:.0f}%" \
+        if tally["n"] else ""
+    out.print(f"run {summary.run_id}: {summary.played} episodes played, {summary.skipped} already done{mean}"
               + (f", {summary.failed} failed (see `inspo-bench show {summary.run_id}`)" if summary.failed else ""))
+    return summary.failed > 0 or not summary.complete
+

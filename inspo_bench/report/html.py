@@ -1,7 +1,7 @@
-"""One self-contained HTML page: every suite's table, its plots, a strip and a video link, and provenance.
+"""One HTML page: every suite's table, its plots, a strip and a video, and provenance.
 
-Images are inlined (base64 PNG), so the page can be mailed or archived alone; videos are files beside it
-(linked relatively), since inlining them would make the page tens of megabytes.
+Images are inlined (base64 PNG). Videos are files in the report's folder (played from there), or inlined too
+(`report --inline`: one file that can be mailed or archived alone, megabytes larger per video).
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ table { border-collapse: collapse; font-size: 0.82em; margin: 0.6em 0 1.2em; }
 th, td { border: 1px solid #ccc; padding: 3px 7px; text-align: right; white-space: nowrap; }
 th:first-child, td:first-child, td:nth-child(3) { text-align: left; }
 th { background: #f2f2f2; }
-img { max-width: 100%; border: 1px solid #ddd; margin: 0.3em 0; }
+img, video { max-width: 100%; border: 1px solid #ddd; margin: 0.3em 0; }
+.scroll { overflow-x: auto; max-width: 100%; }
 .note { color: #555; font-size: 0.9em; }
 """
 
@@ -56,7 +57,8 @@ def png_data(image: Image.Image | Path) -> str:
 def table_html(header: Sequence[str], body: Sequence[Sequence[str]]) -> str:
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     rows = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in body)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table>"
+    # wide tables (the planner columns) scroll inside their own box instead of widening the page
+    return f"<div class='scroll'><table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table></div>"
 
 
 def provenance_rows(runs: Sequence[db.Run], label: dict[int, str]) -> tuple[list[str], list[list[str]]]:
@@ -70,8 +72,16 @@ def provenance_rows(runs: Sequence[db.Run], label: dict[int, str]) -> tuple[list
     return header, body
 
 
+def video_html(label: str, path: Path, folder: Path, inline: bool) -> str:
+    """A playable video: its bytes inlined, or its file relative to the page's folder."""
+    src = "data:video/mp4;base64," + base64.b64encode(path.read_bytes()).decode() if inline \
+        else html.escape(str(path.relative_to(folder)))
+    return f"<figure><video controls preload='metadata' src='{src}'></video><figcaption>{html.escape(label)}" \
+           "</figcaption></figure>"
+
+
 def page(title: str, sections: Sequence[SuiteSection], provenance: tuple[list[str], list[list[str]]],
-         source: str) -> str:
+         source: str, folder: Path, inline: bool = False) -> str:
     parts = [f"<!doctype html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>",
              f"<p class='note'>From {html.escape(source)}, made {datetime.now(UTC):%Y-%m-%d %H:%M} UTC. "
@@ -88,9 +98,7 @@ def page(title: str, sections: Sequence[SuiteSection], provenance: tuple[list[st
         if s.paired is not None:
             parts.append("<h3>Paired on the shared scenes: INSPO against each method</h3>")
             parts.append(table_html(*s.paired))
-        if s.videos:
-            links = ", ".join(f"<a href='{html.escape(path)}'>{html.escape(label)}</a>" for label, path in s.videos)
-            parts.append(f"<p>Videos: {links}</p>")
+        parts += [video_html(label, folder / path, folder, inline) for label, path in s.videos]
     parts.append("<h2>Provenance</h2>")
     parts.append(table_html(*provenance))
     parts.append("</body></html>")

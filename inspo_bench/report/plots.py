@@ -22,6 +22,18 @@ def score_ci(row: pd.Series) -> float:
     return Z95 * row["score_sd"] / math.sqrt(row["n"]) if row["n"] > 1 else 0.0
 
 
+SCORE_RANGE = (0.0, 100.0)
+
+
+def score_bars(rows: pd.DataFrame) -> list[list[float]]:
+    """Error bars (below, above) of the 95% CI, cut at the score's range: a mean of 2 with a half-width of 10
+    reaches 0, not -8."""
+    half = rows.apply(score_ci, axis=1)
+    low = [min(h, s - SCORE_RANGE[0]) for h, s in zip(half, rows["score"], strict=True)]
+    high = [min(h, SCORE_RANGE[1] - s) for h, s in zip(half, rows["score"], strict=True)]
+    return [[max(v, 0.0) for v in low], [max(v, 0.0) for v in high]]
+
+
 def tradeoff(frame: pd.DataFrame, title: str, score_label: str, path: Path) -> Path:
     """Score (95% CI) against median planning time per control step, one point per table row."""
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
@@ -31,7 +43,7 @@ def tradeoff(frame: pd.DataFrame, title: str, score_label: str, path: Path) -> P
     frame = frame.assign(series=frame["variant"].where(~frame["variant_default"].astype(bool), ""))
     for (method, series), rows in frame.groupby(["method", "series"], sort=False):
         colour = colours.setdefault(method, f"C{len(colours)}")
-        ax.errorbar(rows["time_median"], rows["score"], yerr=rows.apply(score_ci, axis=1), fmt="o", capsize=3,
+        ax.errorbar(rows["time_median"], rows["score"], yerr=score_bars(rows), fmt="o", capsize=3,
                     color=colour, mfc="none" if series else colour,
                     label=f"{method} ({series})" if series else method)
         for _, r in rows.iterrows():
@@ -64,7 +76,7 @@ def sweep(frame: pd.DataFrame, steerer: str, key: str, xlabel: str, title: str, 
     fig, (cr_ax, score_ax) = plt.subplots(1, 2, figsize=(9, 3.6))
     for label, group in rows.sort_values("x").groupby("line", sort=False):
         cr_ax.plot(group["x"], group["cr"], "o-", label=label or None)
-        score_ax.errorbar(group["x"], group["score"], yerr=group.apply(score_ci, axis=1), fmt="o-", capsize=3,
+        score_ax.errorbar(group["x"], group["score"], yerr=score_bars(group), fmt="o-", capsize=3,
                           label=label or None)
     for ax, ylabel in ((cr_ax, "CR [%]"), (score_ax, score_label)):
         ax.set_xscale("log" if rows["x"].min() > 0 and rows["x"].max() / rows["x"].min() > 20 else "linear")

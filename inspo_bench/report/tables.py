@@ -17,14 +17,14 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
 from inspo_bench import registry
-from inspo_bench.db import Episode, Run
+from inspo_bench.db import Episode, Run, read_leases, run_state
 from inspo_bench.errors import UserError
 from inspo_bench.identity import plays_as_today
 from inspo_bench.report.planning import PLANNER_KEYS, plan_summary
 from inspo_bench.steer.config import declared
 from inspo_bench.worker import variant_label
 
-FORMATS = ("rich", "markdown", "latex", "csv")
+FORMATS = ("rich", "markdown", "latex", "csv", "json")
 # A paper table's two column groups: the twin suite's name suffix, the base suite's label and the twin's
 # (`pusht` | `pusht_image`: State | Image; `libero_spatial` | `libero_spatial_rendered`: Not Rendered | Rendered).
 COLUMN_GROUPS = (("image", "State", "Image"), ("rendered", "Not Rendered", "Rendered"))
@@ -158,7 +158,10 @@ def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.Dat
         query = select(Run)
         if suite:
             query = query.where(Run.suite.in_(table_suites(suite)))
-        runs = pd.DataFrame([{c.name: getattr(r, c.name) for c in Run.__table__.columns}
+        leases = read_leases(session)
+        runs = pd.DataFrame([{**{c.name: getattr(r, c.name) for c in Run.__table__.columns},
+                              "planned": getattr(leases.get(r.id), "planned", None),
+                              "state": run_state(r, leases.get(r.id))}
                              for r in session.scalars(query) if plays_as_today(r.config)])
         if runs.empty:
             return runs, pd.DataFrame()
@@ -229,7 +232,8 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
             "param_base": param_label(run["steerer"], run["params"]),
             "variant": "", "variant_default": True,
-            "n": n, "failed": int(eps["run_id"].isin(ids).sum()) - n,
+            "n": n, "failed": int(eps["run_id"].isin(ids).sum()) - n, "planned": _planned(runs, ids),
+            "unfinished": bool((runs[runs["id"].isin(ids)]["state"] != "finished").any()),
             "score": float(group["score"].mean()), "score_sd": float(group["score"].std(ddof=1)) if n > 1 else 0.0,
             "params": {**getattr(steerer_info(run["steerer"]), "introduced", {}), **run["params"]},
             "nominal": nominal.get(same_policy(run, scenes), math.nan) if run["steerer"] == "none" else math.nan,
@@ -244,6 +248,21 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
     frame = _label_differences(pd.DataFrame(rows))
     return frame.sort_values(["suite", "scene_set", "_order", "policy", "nfe", "_param_key", "param"]).drop(
         columns=["_order", "_param_key", "_params", "_checkpoint"])
+
+
+def _planned(runs: pd.DataFrame, ids: list[int]) -> int | None:
+    """How many episodes the row's runs planned, where their drivers recorded it (runs before leases: None)."""
+    planned = runs[runs["id"].isin(ids)]["planned"]
+    return None if planned.isna().any() else int(planned.sum())
+
+
+def n_cell(row: pd.Series) -> str:
+    """The n column: marked where the row's runs did not play every planned episode."""
+    n, planned = int(row["n"]), row.get("planned")
+    text = f"{n} of {int(planned)}" if planned is not None and not pd.isna(planned) and n < planned else f"{n}"
+    if text == f"{n}" and row.get("unfinished", False):
+        text += " (unfinished)"
+    return text + (f" (+{row['failed']} failed)" if row["failed"] else "")
 
 
 def suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
@@ -305,7 +324,7 @@ def display_rows(frame: pd.DataFrame, score_label: str,
         clo, chi = r["cr_ci"]
         body.append([r["method"], str(r["nfe"]), r["param"], score, f"{r['cr']:.0f}",
                      f"{r['time_mean']:.3f} ± {r['time_std']:.3f}", f"{r['viol']:.2f}", f"{r['time_median']:.3f}",
-                     f"{r['n']}" + (f" (+{r['failed']} failed)" if r["failed"] else ""),
+                     n_cell(r),
                      f"{r['success']}/{r['n']} [{100 * lo:.0f}, {100 * hi:.0f}]",
                      f"[{100 * clo:.0f}, {100 * chi:.0f}]"])
         if "planner" in columns:  # counts of control steps, over all of the run's control steps
@@ -357,9 +376,23 @@ def to_latex(header: list[str], body: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def to_csv(frame: pd.DataFrame) -> str:
+def _flat(frame: pd.DataFrame) -> pd.DataFrame:
     out = frame.copy()
     for col in ("success_ci", "cr_ci"):
         out[col + "_lo"] = out[col].map(lambda ci: ci[0])
         out[col + "_hi"] = out[col].map(lambda ci: ci[1])
-    return out.drop(columns=["success_ci", "cr_ci"]).to_csv(index=False)
+    return out.drop(columns=["success_ci", "cr_ci"])
+
+
+def to_csv(frame: pd.DataFrame) -> str:
+    """One line per row; dicts and lists (params, run_ids) as JSON, so any CSV reader gets parseable cells."""
+    out = _flat(frame)
+    for col in out.columns:
+        if out[col].map(lambda v: isinstance(v, dict | list | tuple)).any():
+            out[col] = out[col].map(lambda v: json.dumps(v, default=str) if isinstance(v, dict | list | tuple) else v)
+    return out.to_csv(index=False)
+
+
+def to_json(frame: pd.DataFrame) -> str:
+    """The rows as a JSON list of objects (what `--format json` prints)."""
+    return _flat(frame).to_json(orient="records", indent=1, default_handler=str) + "\n"

@@ -22,6 +22,7 @@ class BestOfNConfig(SteererConfig):
 
 class BestOfNSteerer(ConfiguredSteerer):
     name = "best_of_n"
+    population = "n"
     label = "Best-of-N"
     order = 2
     Config = BestOfNConfig

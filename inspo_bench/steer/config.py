@@ -61,6 +61,7 @@ class ConfiguredSteerer:
     version: ClassVar[int] = 1
     fast_version: ClassVar[int] = 1  # bump when `accelerate` changes what --fast plans (worker.fast_identity)
     default_policy: ClassVar[str] = "drifting"
+    population: ClassVar[str | None] = None  # the parameter counting the chunks it samples per call (np, n)
     Config: ClassVar[type[SteererConfig]]
     # Parameters added after runs were first stored, each with the value that plans as the steerer did
     # before it existed: a stored run that lacks one had that value (whatever today's default is).

@@ -98,6 +98,7 @@ class InspoConfig(SteererConfig):
 
 class InspoSteerer(ConfiguredSteerer):
     name = "inspo"
+    population = "np"
     label = "INSPO"
     order = 4
     Config = InspoConfig

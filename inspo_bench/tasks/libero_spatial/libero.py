@@ -18,13 +18,14 @@ from types import ModuleType
 import numpy as np
 
 from inspo_bench.errors import UserError
+from inspo_bench.home import results_dir
 
 INSTALL_HINT = "LIBERO needs the project's [libero] extra: make install-libero (pip install -e '.[libero]')"
 SUITE = "libero_spatial"
 
 
 def config_dir() -> Path:
-    return Path(os.environ.get("INSPO_LIBERO_CONFIG", "results/cache/libero")).resolve()
+    return Path(os.environ.get("INSPO_LIBERO_CONFIG") or results_dir() / "cache" / "libero").resolve()
 
 
 def available() -> bool:
