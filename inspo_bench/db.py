@@ -247,6 +247,12 @@ def _adopt_stored(session: Session, config_hash: str, fields: dict[str, Any],
     return None
 
 
+def find_run(engine: Engine, config_hash: str) -> int | None:
+    """The id of the run stored under this config hash, or None."""
+    with Session(engine) as session:
+        return session.scalars(select(Run.id).where(Run.config_hash == config_hash)).first()
+
+
 def finished_scenes(engine: Engine, run_id: int) -> set[int]:
     """Scenes that need no re-run: their episode finished without an exception."""
     with Session(engine) as session:

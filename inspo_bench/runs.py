@@ -75,7 +75,7 @@ class PreparedRun:
 def prepare_run(suite_name: str, steerer: str, params: dict[str, Any], policy: str | None, n_scenes: int | None,
                 scene_seed: int | None, workers: int, nominal: bool, db_url: str | None, nfe: int | None = None,
                 executor: str = "local", fast: bool = False, device: str = CPU,
-                keep_worker: bool = True) -> PreparedRun:
+                keep_worker: bool = True, open_database: bool = True) -> PreparedRun:
     """Everything `run_suite` checks before its first write; a mistake is a UserError and nothing is stored."""
     if workers < 1:
         raise UserError("--workers must be at least 1")
@@ -93,7 +93,8 @@ def prepare_run(suite_name: str, steerer: str, params: dict[str, Any], policy: s
     scenes, scene_set = suite_scenes(suite, n_scenes, scene_seed, workers)
     config = run_config(worker, scene_set, scene_seed)
     url = db.resolve_url(db_url)
-    db.open_db(url)  # a bad URL or an unwritable place is found now, before any run of a sweep plays
+    if open_database:  # a bad URL or an unwritable place is found now, before any run of a sweep plays
+        db.open_db(url)
     return PreparedRun(recipe, scenes, config, _run_fields(worker, config, scene_seed), stored_upgrade(worker.steerer),
                        url, worker if keep_worker else None)
 
@@ -133,6 +134,17 @@ def check_memory(worker: Worker, workers: int) -> None:
         raise UserError(f"--{name} {size}: the population alone needs at least {need / 2**30:.1f} GiB with "
                         f"--workers {workers} (network activations not counted); {available / 2**30:.1f} GiB "
                         "of memory is free here")
+
+
+def stored_progress(prepared: PreparedRun) -> tuple[int | None, int]:
+    """(run id, finished episodes) of the stored run this one would resume, read without writing anything;
+    (None, 0) for a run not stored yet."""
+    try:
+        engine = db.open_existing(prepared.url)
+    except UserError:  # no database yet: every run is new
+        return None, 0
+    run_id = db.find_run(engine, config_hash(prepared.config))
+    return run_id, len(db.finished_scenes(engine, run_id) & {s.index for s in prepared.scenes}) if run_id else 0
 
 
 def play_prepared(prepared: PreparedRun, workers: int, on_start: Callable[[int, int], None] | None = None,

@@ -82,13 +82,17 @@ def _write_cache(path: Path, task: str, seed: int, scenes: dict[int, Scene]) -> 
 MAX_SCENE_SEED = 2**32  # a scene set's seed: what numpy's and the database's integers both hold
 
 
+def check_scene_seed(seed: object, flag: str = "--scene-seed") -> None:
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < MAX_SCENE_SEED:
+        raise UserError(f"{flag} must be an integer from 0 to {MAX_SCENE_SEED - 1}, got {seed!r}")
+
+
 def suite_scenes(suite: SuiteSpec, n: int | None, scene_seed: int | None,
                  workers: int = 1) -> tuple[list[Scene], str]:
     """Scenes for a run: frozen unless a scene seed is given; returns (scenes, scene-set id)."""
     if scene_seed is None:
         return frozen_scenes(suite, n or suite.n_scenes)
-    if isinstance(scene_seed, bool) or not isinstance(scene_seed, int) or not 0 <= scene_seed < MAX_SCENE_SEED:
-        raise UserError(f"--scene-seed must be an integer from 0 to {MAX_SCENE_SEED - 1}, got {scene_seed!r}")
+    check_scene_seed(scene_seed)
     scenes = generated_scenes(suite.task, scene_seed, n or suite.n_scenes, workers)
     return scenes, generated_set_id(suite.task, scene_seed)
 

@@ -124,3 +124,20 @@ class SlowPolicy(ToyPolicy):
 
 def slow_policy(suite: SuiteSpec) -> SlowPolicy:
     return SlowPolicy(suite)
+
+
+class FailingSteerer:
+    """A steerer whose every planning call raises: exercises failed episodes coming from the steerer."""
+
+    name = "failing"
+    default_policy = "drifting"
+    version = 1
+
+    def params(self) -> dict:
+        return {}
+
+    def reset(self) -> None:
+        pass
+
+    def plan(self, ctx):
+        raise RuntimeError("this steerer always fails")

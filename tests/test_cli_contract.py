@@ -91,6 +91,8 @@ BAD_INPUTS = [
     (("report", "--out", "/proc/inspo-report", "--no-videos"), "cannot write to /proc/inspo-report"),
     (("video", "999"), "999"),
     (("scenes", "smoke", "--format", "yaml"), "--format must be table or json"),
+    (("scenes", "smoke", "--seed", "99999999999"), "--seed must be an integer from 0"),
+    (("scenes", "smoke", "--n-scenes", "0"), "--n-scenes and --workers must be at least 1"),
     (("nonsense",), "No such command 'nonsense'"),
 ]
 
@@ -139,15 +141,17 @@ def _count(path: Path, table: str) -> int:
         return conn.execute(f"select count(*) from {table}").fetchone()[0]
 
 
-def test_a_run_whose_episodes_fail_exits_3_and_runs_lists_it_incomplete(cli) -> None:
-    code, out, _ = cli("run", "--suite", "smoke", "--policy", "doubles:failing_policy")
+def test_a_run_whose_steerer_raises_exits_3_and_runs_lists_it_incomplete(cli) -> None:
+    code, out, _ = cli("run", "--suite", "smoke", "--steerer", "doubles:FailingSteerer", "--policy", TOY)
     assert code == 3 and "failed" in out
     code, out, _ = cli("runs", "--format", "json")
     listed = json.loads(out)
     assert code == 0 and len(listed) == 1
-    assert listed[0]["status"] == "incomplete" and listed[0]["finished"] < listed[0]["planned"] == 2
+    assert listed[0]["status"] == "incomplete" and listed[0]["finished"] == 0 and listed[0]["planned"] == 2
     code, out, _ = cli("runs", "--format", "csv", "--status", "incomplete")
     assert code == 0 and out.splitlines()[0].startswith("id,suite,steerer,params") and len(out.splitlines()) == 2
+    code, out, _ = cli("run", "--suite", "smoke", "--policy", "doubles:failing_policy")
+    assert code == 3, "a policy that raises on some scenes: failed episodes, exit 3"
 
 
 def test_without_a_terminal_each_finished_episode_is_a_line_in_the_log_as_it_happens(isolated: Path) -> None:
@@ -231,10 +235,15 @@ def test_a_plan_runs_its_grid_in_order_and_resumes(cli, isolated: Path) -> None:
     plan.write_text('suite = "smoke"\n[[run]]\nsteerer = "none"\npolicy = "doubles:toy_policy"\n'
                     'nominal = [true, false]\n[[run]]\nsteerer = "best_of_n"\npolicy = "doubles:toy_policy"\n'
                     'n = [2, 3]\n')
+    code, out, _ = cli("run", "--plan", str(plan), "--dry-run")
+    assert code == 0 and "4 runs checked (dry run" in out and out.count("new") == 4
+    assert not (isolated / "test.db").exists(), "a dry run writes nothing"
     code, out, _ = cli("run", "--plan", str(plan))
     assert code == 0 and "4 runs: 4 complete" in out
     code, out, _ = cli("run", "--plan", str(plan))
     assert code == 0 and out.count("0 episodes played") == 4, "resuming a finished plan plays nothing"
+    code, out, _ = cli("run", "--plan", str(plan), "--dry-run")
+    assert code == 0 and "new" not in out and out.count("2/2") == 4
 
 
 def test_the_paper_plans_name_the_runs_the_make_targets_ran() -> None:

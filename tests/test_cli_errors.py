@@ -22,7 +22,7 @@ TOY = "doubles:toy_policy"
     (("run", "--suite", "pusht", "--policy", TOY, "--scene-seed", "x"), "Invalid value for '--scene-seed'"),
     (("render-demos", "--suite", "pusht"), "observes state vectors"),
     (("render-demos", "--suite", "pusht_image", "--dataset", "missing.npz"), "does not exist"),
-    (("scenes", "pusht", "--seed", "1", "--n", "0"), "--n and --workers must be at least 1"),
+    (("scenes", "pusht", "--seed", "1", "--n", "0"), "--n-scenes and --workers must be at least 1"),
     (("scenes", "pusht", "--format", "yaml"), "--format must be table or json"),
     (("table", "--format", "pdf"), "--format must be one of"),
     (("table",), "no database at"),

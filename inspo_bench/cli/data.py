@@ -36,18 +36,20 @@ def suites() -> None:
 def scenes(
     suite: Annotated[str, typer.Argument(help="Suite (or its task's) name, e.g. pusht.")],
     seed: Annotated[int | None, typer.Option("--seed", help="Scene seed; omit for the suite's frozen scenes.")] = None,
-    n: Annotated[int, typer.Option("--n", help="Number of scenes.")] = 50,
+    n: Annotated[int, typer.Option("--n-scenes", "--n", help="Number of scenes (--n: the old spelling).")] = 50,
     fmt: Annotated[str, typer.Option("--format", help="table | json (json prints only the scene data).")] = "table",
     workers: Annotated[int, typer.Option("--workers", help="Processes for generation.")] = 1,
 ) -> None:
     """Print (generating and caching if needed) a deterministic scene set."""
-    from inspo_bench.scenestore import frozen_scenes, generated_scenes
+    from inspo_bench.scenestore import check_scene_seed, frozen_scenes, generated_scenes
     from inspo_bench.spec import load_suite, scenes_json
 
     if fmt not in ("table", "json"):
         raise UserError(f"--format must be table or json, got '{fmt}'")
     if n < 1 or workers < 1:
-        raise UserError("--n and --workers must be at least 1")
+        raise UserError("--n-scenes and --workers must be at least 1")
+    if seed is not None:
+        check_scene_seed(seed, "--seed")
     spec = load_suite(suite)
     if seed is None:
         found, _ = frozen_scenes(spec, n)
@@ -117,7 +119,7 @@ def demos(
 def train(
     task: Annotated[str, typer.Option("--task", help="Task whose demonstrations to learn from.")] = "pusht",
     obs: Annotated[str, typer.Option("--obs", help="Observation kind.")] = "state",
-    policy: Annotated[str, typer.Option("--policy", help="Policy kind: drifting | diffusion (registry.POLICY_KINDS) "
+    policy: Annotated[str, typer.Option("--policy", help="Policy kind: drifting | diffusion | flow "
                                         "or module:Class.")] = "drifting",
     minutes: Annotated[float, typer.Option("--minutes", help="Wall-time budget.")] = 30.0,
     steps: Annotated[int, typer.Option("--steps", help="Step budget (whichever ends first).")] = 1_000_000,

@@ -15,7 +15,7 @@ from typing import Annotated, Any
 import typer
 
 from inspo_bench import registry
-from inspo_bench.cli.app import EXIT_INCOMPLETE, DbOption, DeviceOption, app, err, out, progress_bar
+from inspo_bench.cli.app import EXIT_INCOMPLETE, DbOption, DeviceOption, app, err, out, print_table, progress_bar
 from inspo_bench.errors import UserError
 from inspo_bench.plans import RunSpec, read_plan
 from inspo_bench.steer.config import declared, flag_name
@@ -82,7 +82,7 @@ def run(suite: str | None = None, steerer: str = "none", policy: str | None = No
         scene_seed: int | None = None, workers: int = 1, nominal: bool = False, nfe: str | None = None,
         param: list[str] | None = None, executor: str = "local", ray_address: str | None = None,
         db_url: str | None = None, fast: bool = False, device: str = "cpu", plan: Path | None = None,
-        **steerer_options: str | None) -> None:
+        dry_run: bool = False, **steerer_options: str | None) -> None:
     """Run (or resume) a suite through a steerer, one database row per episode; comma lists sweep; --plan runs
     a plan file's list of runs. Exit code 3 when an episode failed or a run did not finish."""
     from inspo_bench.runs import prepare_run
@@ -99,8 +99,12 @@ def run(suite: str | None = None, steerer: str = "none", policy: str | None = No
         for spec in specs:  # every run of the sweep checked before the first episode of any
             prepared.append(prepare_run(spec.suite, spec.steerer, spec.params, spec.policy, spec.n_scenes,
                                         spec.scene_seed, workers, spec.nominal, db_url, spec.nfe, executor,
-                                        spec.fast, spec.device, keep_worker=len(specs) == 1))
+                                        spec.fast, spec.device, keep_worker=len(specs) == 1 and not dry_run,
+                                        open_database=not dry_run))
             check()
+    if dry_run:
+        _list_planned(prepared, specs)
+        return
     if any(spec.fast for spec in specs):
         err.print("--fast: the first planning calls of each worker compile the network (minutes on a 2-core CPU: "
                   "about 4 min on smoke); no episode's time includes it")
@@ -110,6 +114,19 @@ def run(suite: str | None = None, steerer: str = "none", policy: str | None = No
         out.print(f"{len(specs)} runs: {len(specs) - sum(incomplete)} complete, {sum(incomplete)} not")
     if any(incomplete):
         raise typer.Exit(EXIT_INCOMPLETE)
+
+
+def _list_planned(prepared: list[Any], specs: list[RunSpec]) -> None:
+    """--dry-run: what each run would play, nothing played or written."""
+    from inspo_bench.runs import stored_progress
+
+    body = []
+    for p, spec in zip(prepared, specs, strict=True):
+        run_id, done = stored_progress(p)
+        body.append(["new" if run_id is None else str(run_id), p.label, spec.label or "--",
+                     f"{done}/{len(p.scenes)}", str(len(p.scenes) - done)])
+    print_table(f"{len(specs)} runs checked (dry run: nothing played)", ["run", "suite / steerer", "settings",
+                                                                          "done", "to play"], body)
 
 
 def _command_specs(suite: str, steerer: str, policy: str | None, n_scenes: int | None, scene_seed: int | None,
@@ -167,6 +184,7 @@ def _fixed_options() -> list[inspect.Parameter]:
         "fast": "The policy's U-Net as compiled GEMMs, INSPO's iterations as compiled graphs (docs/latency.md): "
                 "a run of its own.",
         "plan": "A plan file (plans/*.toml): its list or grid of runs, checked first, one exit code.",
+        "dry_run": "Check every run and list what each would play (run id, episodes done, to play); play nothing.",
     }
 
     def opt(name: str, kind: Any, default: Any, *flags: str) -> inspect.Parameter:
@@ -180,7 +198,7 @@ def _fixed_options() -> list[inspect.Parameter]:
         opt("param", list[str] | None, None, "--param"), opt("executor", str, "local", "--executor"),
         opt("ray_address", str | None, None, "--ray-address"), _option("db_url", DbOption, None),
         opt("fast", bool, False, "--fast/--no-fast"), _option("device", DeviceOption, "cpu"),
-        opt("plan", Path | None, None, "--plan"),
+        opt("plan", Path | None, None, "--plan"), opt("dry_run", bool, False, "--dry-run"),
     ]
 
 
