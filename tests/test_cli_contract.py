@@ -259,3 +259,22 @@ def test_the_paper_plans_name_the_runs_the_make_targets_ran() -> None:
     assert next(s for s in can if s.steerer == "guided").params == {"w": 100}
     for plan in PLANS.glob("*.toml"):
         assert read_plan(plan), plan
+
+
+def test_stored_text_with_brackets_and_colons_is_shown_as_stored(cli, isolated: Path) -> None:
+    assert cli("run", "--suite", "smoke", "--policy", TOY, "--n-scenes", "1")[0] == 0
+    with sqlite3.connect(isolated / "test.db") as conn:
+        conn.execute("update runs set host = 'AMD EPYC [family 25 model 1, AVX2] seed:thumbs_down:g1'")
+    code, out, _ = cli("show", "1")
+    assert code == 0 and "AMD EPYC [family 25 model 1, AVX2] seed:thumbs_down:g1" in out
+
+
+def test_score_intervals_in_plots_stay_within_the_score_range() -> None:
+    import pandas as pd
+
+    from inspo_bench.report.plots import score_bars
+
+    rows = pd.DataFrame({"score": [2.0, 98.0, 50.0], "score_sd": [20.0, 20.0, 1.0], "n": [10, 10, 10]})
+    low, high = score_bars(rows)
+    assert low[0] == 2.0 and high[1] == 2.0, "cut at 0 and at 100"
+    assert low[2] == high[2] > 0
