@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from inspo_bench.demos import episode_bounds
+from inspo_bench.store.demos import episode_bounds
 from inspo_bench.tasks.arm.reach import shoulder_of
 from inspo_bench.tasks.arm.rollout import DATA_DIR
 from inspo_bench.tasks.can.sim import CanSim

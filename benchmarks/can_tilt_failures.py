@@ -21,13 +21,13 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.core.steerer import Plan, PlanContext
+from inspo_bench.core.task import StepOutcome
+from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker
+from inspo_bench.store.scenestore import frozen_scenes
 from inspo_bench.tasks.arm.reach import shoulder_of
 from inspo_bench.tasks.arm.rollout import rotation_steps
 from inspo_bench.tasks.arm.sim import ROT_SCALE
-from inspo_bench.tasks.base import StepOutcome
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker
 
 
 class FirstViolation:

@@ -31,10 +31,10 @@ import torch
 from torch.nn import functional
 from torch.utils._python_dispatch import TorchDispatchMode
 
+from inspo_bench.analysis.roofline import count_flops, gemm_peak_gflops
+from inspo_bench.core.spec import load_suite
 from inspo_bench.policies import fast
 from inspo_bench.policies.shipped import drifting
-from inspo_bench.roofline import count_flops, gemm_peak_gflops
-from inspo_bench.spec import load_suite
 
 GEMMS = (torch.ops.aten.addmm.default, torch.ops.aten.mm.default)
 

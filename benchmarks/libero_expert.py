@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import load_suite
+from inspo_bench.core.spec import load_suite
+from inspo_bench.store.scenestore import frozen_scenes
 from inspo_bench.tasks.libero_spatial.expert import LiberoExpert, Style
 
 

@@ -20,14 +20,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench.parallel import imap_unordered
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import Scene, load_suite
-from inspo_bench.steer.base import Plan, PlanContext
-from inspo_bench.tasks.base import StepOutcome
+from inspo_bench.core.parallel import imap_unordered
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import load_suite
+from inspo_bench.core.steerer import Plan, PlanContext
+from inspo_bench.core.task import StepOutcome
+from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker
+from inspo_bench.store.scenestore import frozen_scenes
 from inspo_bench.tasks.libero_spatial.expert import LIFTED
 from inspo_bench.tasks.libero_spatial.sim import BOWL, PLATE
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker
 
 ON_PLATE = 0.06  # m: a bowl set down this near the plate's centre (in xy) rests on it
 

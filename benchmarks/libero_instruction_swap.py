@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import argparse
 
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import load_suite
+from inspo_bench.core.spec import load_suite
+from inspo_bench.engine.worker import make_policy
+from inspo_bench.store.scenestore import frozen_scenes
 from inspo_bench.tasks.libero_spatial.libero import spatial_tasks
 from inspo_bench.tasks.libero_spatial.reach import reach
 from inspo_bench.tasks.libero_spatial.scenes import SEEDS_PER_TASK, TASKS, task_list
-from inspo_bench.worker import make_policy
 
 
 def main() -> None:

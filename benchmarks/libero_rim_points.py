@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from inspo_bench.demos import episode_bounds
+from inspo_bench.store.demos import episode_bounds
 from inspo_bench.tasks.libero_spatial.expert import RIM_CANDIDATES, LiberoExpert, Style
 from inspo_bench.tasks.libero_spatial.scenes import NO_OBSTACLE, TASKS, shared_world, task_list
 from inspo_bench.tasks.libero_spatial.sim import GRIPPER

@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.steer.base import Plan, PlanContext
-from inspo_bench.tasks.base import StepOutcome
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker
+from inspo_bench.core.steerer import Plan, PlanContext
+from inspo_bench.core.task import StepOutcome
+from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker
+from inspo_bench.store.scenestore import frozen_scenes
 
 LIFTED_Z = 0.87  # m: a block centre above this has left the table (it rests at about 0.82)
 

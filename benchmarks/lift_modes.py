@@ -26,15 +26,16 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench.episode import play_episode
+from inspo_bench.core.registry import policy_kind, steerer_class
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import load_suite
+from inspo_bench.engine.episode import play_episode
 from inspo_bench.policies.shipped import shipped
-from inspo_bench.policies.train import dataset_path
-from inspo_bench.registry import policy_kind, steerer_class
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import Scene, load_suite
+from inspo_bench.store.scenestore import frozen_scenes
 from inspo_bench.tasks.arm.obstacle import SphereKeepOut
 from inspo_bench.tasks.lift.expert import GRASP_STEPS, Style
 from inspo_bench.tasks.lift.task import POINTS, LiftTask
+from inspo_bench.training.train import dataset_path
 
 DRIFT_M = 0.02
 

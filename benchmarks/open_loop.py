@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from inspo_bench import registry
-from inspo_bench.policies.base import PolicySpec
-from inspo_bench.policies.train import load_windows, observation_frames, on_rendered_rows
-from inspo_bench.spec import load_suite
+from inspo_bench.core import registry
+from inspo_bench.core.policy import PolicySpec
+from inspo_bench.core.spec import load_suite
+from inspo_bench.training.train import load_windows, observation_frames, on_rendered_rows
 
 
 def main() -> None:

@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import load_suite
+from inspo_bench.core.spec import load_suite
+from inspo_bench.store.scenestore import frozen_scenes
 
 
 def ms(fn: object) -> float:

@@ -13,9 +13,9 @@ import argparse
 
 import torch
 
-from inspo_bench.bench import record, replay
-from inspo_bench.spec import load_suite
-from inspo_bench.worker import Recipe, Worker
+from inspo_bench.analysis.bench import record, replay
+from inspo_bench.core.spec import load_suite
+from inspo_bench.engine.worker import Recipe, Worker
 
 
 def main() -> None:

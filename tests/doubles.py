@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import torch
 
-from inspo_bench.features import Feature, ObsHistory
-from inspo_bench.policies.base import PolicySpec
-from inspo_bench.spec import SuiteSpec
+from inspo_bench.core.features import Feature, ObsHistory
+from inspo_bench.core.policy import PolicySpec
+from inspo_bench.core.spec import SuiteSpec
 
 PUSHT_STATE = (Feature("state", "state", (18,)),)
 

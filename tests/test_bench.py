@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from inspo_bench.bench import (
+from inspo_bench.analysis.bench import (
     BenchConfig,
     Timing,
     compared_methods,
@@ -21,10 +21,10 @@ from inspo_bench.bench import (
     run_benchmark,
     stage_count,
 )
+from inspo_bench.analysis.roofline import count_flops, gemm_peak_gflops
+from inspo_bench.core.spec import load_suite
+from inspo_bench.engine.worker import Recipe, Worker
 from inspo_bench.report import benchmark
-from inspo_bench.roofline import count_flops, gemm_peak_gflops
-from inspo_bench.spec import load_suite
-from inspo_bench.worker import Recipe, Worker
 
 
 def test_percentile_interpolates() -> None:
@@ -41,7 +41,7 @@ def test_flop_counter_counts_a_matrix_product() -> None:
 
 
 def test_fast_speedups_pair_each_method_with_its_fast_row() -> None:
-    from inspo_bench.bench import BenchReport, InspoScaling
+    from inspo_bench.analysis.bench import BenchReport, InspoScaling
 
     rows = [Timing("Drifting (1 NFE)", [4.0, 6.0], [], actions=[np.zeros((2, 2)), np.ones((2, 2))]),
             Timing("Drifting (1 NFE) --fast", [2.0, 3.0], [], actions=[np.zeros((2, 2)), np.full((2, 2), 1.5)]),

@@ -11,10 +11,11 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import load_suite
+from inspo_bench.core.steerer import PlanContext
 from inspo_bench.report.planning import BACKUP_KINDS
-from inspo_bench.spec import Scene, load_suite
-from inspo_bench.steer.base import PlanContext
 from inspo_bench.steer.inspo import EVADE, PARTICLE, UNVERIFIED, InspoSteerer
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
@@ -227,9 +228,9 @@ def test_a_trial_starts_the_same_whatever_was_played_before(task: CanTask) -> No
 def test_every_steerer_plans_a_can_step_with_the_obstacle_in_the_way(task: CanTask, steerer: str) -> None:
     """Each steerer plans a context whose sphere sits on the end effector (projection once failed here on
     float64 chunks) and returns finite 7-D actions."""
-    from inspo_bench import registry
-    from inspo_bench.features import stack_history
-    from inspo_bench.steer.base import PlanContext
+    from inspo_bench.core import registry
+    from inspo_bench.core.features import stack_history
+    from inspo_bench.core.steerer import PlanContext
 
     suite = load_suite("can")
     planner = registry.steerer_class(steerer)(**({"np": 4, "kmax": 3} if steerer == "inspo" else {}))

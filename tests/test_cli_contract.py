@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from inspo_bench import db
-from inspo_bench.plans import RunSpec, read_plan
+from inspo_bench.engine.plans import RunSpec, read_plan
+from inspo_bench.store import db
 
 TOY = "doubles:toy_policy"
 PLANS = Path(__file__).parent.parent / "plans"
@@ -120,7 +120,7 @@ def test_an_unexpected_error_is_one_line_naming_the_command_and_debug_shows_the_
     def broken() -> None:
         raise RuntimeError("boom")
 
-    monkeypatch.setattr("inspo_bench.spec.list_suites", broken)
+    monkeypatch.setattr("inspo_bench.core.spec.list_suites", broken)
     code, _, err = cli("suites")
     assert code == 2 and "unexpected RuntimeError in `inspo-bench suites`: boom" in err and "--debug" in err
     assert len(err.strip().splitlines()) == 1
@@ -194,7 +194,7 @@ def test_a_second_driver_on_a_running_run_stops_at_once_naming_the_holder(cli, i
 
 
 def test_a_table_row_below_its_planned_count_is_marked(cli, monkeypatch) -> None:
-    from inspo_bench import runs
+    from inspo_bench.engine import runs
 
     original = runs.db.write_episode
     calls = {"n": 0}

@@ -83,7 +83,7 @@ def _suite_with_steerer_defaults(where: Path, table: str) -> Path:
 
 
 def test_suite_steerer_defaults_apply_and_flags_win(isolated: Path) -> None:
-    from inspo_bench.worker import Recipe, Worker
+    from inspo_bench.engine.worker import Recipe, Worker
 
     suite = _suite_with_steerer_defaults(isolated, "[steerers.inspo]\nlambda_c = 4.0\neta = 2.0\n")
     tuned = Worker(Recipe(str(suite), "inspo", {"np": 4}, TOY)).steerer.params()

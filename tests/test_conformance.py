@@ -10,11 +10,11 @@ from pathlib import Path
 import pytest
 from libero_gate import needs_libero
 
-from inspo_bench import registry
-from inspo_bench.conformance import ConformanceError, check_policy, check_task
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import load_suite
-from inspo_bench.worker import make_policy
+from inspo_bench.analysis.conformance import ConformanceError, check_policy, check_task
+from inspo_bench.core import registry
+from inspo_bench.core.spec import load_suite
+from inspo_bench.engine.worker import make_policy
+from inspo_bench.store.scenestore import frozen_scenes
 
 TINY = str(Path(__file__).parent / "data" / "tiny.toml")
 SUITES = {"pusht": "pusht", "can": "can", "lift": "lift", "libero_spatial": "libero_spatial"}  # one per task

@@ -3,8 +3,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from inspo_bench.constraints import Circle, KeepOut, Rect, region_from_dict, total_violation
-from inspo_bench.errors import UserError
+from inspo_bench.core.constraints import Circle, KeepOut, Rect, region_from_dict, total_violation
+from inspo_bench.core.errors import UserError
 
 
 def test_circle_and_rect_signed_distances() -> None:

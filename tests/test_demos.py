@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from inspo_bench import demos
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
+from inspo_bench.store import demos
 
 DATASET = Path(__file__).resolve().parent.parent / "inspo_bench" / "data" / "pusht_demos.npz"
 

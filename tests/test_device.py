@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-from inspo_bench.device import place_policy, resolve_device
-from inspo_bench.errors import UserError
+from inspo_bench.core.device import place_policy, resolve_device
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.steerer import Plan
+from inspo_bench.engine.worker import Recipe, Worker
 from inspo_bench.policies.normalize import MinMax
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.steer.base import Plan
-from inspo_bench.worker import Recipe, Worker
+from inspo_bench.store.scenestore import frozen_scenes
 
 CUDA = torch.cuda.is_available()
 STEERERS = ("none", "best_of_n", "inspo", "projection", "guided")
@@ -40,7 +40,7 @@ def test_cuda_without_a_cuda_device_is_one_line_exit_2(cli, isolated: Path, comm
 
 
 def test_a_runs_table_label_says_how_it_ran() -> None:
-    from inspo_bench.worker import variant_label
+    from inspo_bench.store.identity import variant_label
 
     assert variant_label({"nominal": False}) == ""
     assert variant_label({"fast": True}) == " --fast"

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import torch
 
-from inspo_bench.constraints import total_violation
-from inspo_bench.spec import load_suite, read_scenes
+from inspo_bench.core.constraints import total_violation
+from inspo_bench.core.spec import load_suite, read_scenes
 from inspo_bench.tasks.pusht.expert import PushTExpert, run_expert
 from inspo_bench.tasks.pusht.scenes import generate_scene
 from inspo_bench.tasks.pusht.sim import PushTSim
@@ -57,8 +57,8 @@ def test_cached_scenes_of_an_older_generator_version_are_generated_again(isolate
     """A task whose generator changed bumps its scene_version: its cached scenes are not reused."""
     from dataclasses import replace
 
-    from inspo_bench import registry, scenestore
-
+    from inspo_bench.core import registry
+    from inspo_bench.store import scenestore
     first = scenestore.generated_scenes("pusht", 4242, 1)
     cache = scenestore.cache_dir() / "pusht-seed4242.json"
     body = json.loads(cache.read_text())
@@ -81,8 +81,8 @@ def test_a_newer_scene_generator_names_another_scene_set(monkeypatch) -> None:
     """Runs on a newer generator's scenes must not resume (or replay) those of an older one."""
     from dataclasses import replace
 
-    from inspo_bench import registry, scenestore
-
+    from inspo_bench.core import registry
+    from inspo_bench.store import scenestore
     assert scenestore.generated_set_id("pusht", 3) == "seed:3:g1"  # version 1: the id runs always had
     shipped = registry.task_package
     monkeypatch.setattr(registry, "task_package", lambda name: replace(shipped(name), scene_version=2))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 from inspo_bench.policies.fast import FastUnet, accelerate
 from inspo_bench.policies.nets import ConditionalUnet1D
 
@@ -40,10 +40,10 @@ def test_the_gemm_unet_is_the_eager_function_and_gradient(length: int, action_di
 
 
 def test_a_policy_on_the_gemm_unet_samples_what_the_eager_one_does() -> None:
-    from inspo_bench.features import stack_history
-    from inspo_bench.scenestore import frozen_scenes
-    from inspo_bench.spec import load_suite
-    from inspo_bench.worker import make_policy
+    from inspo_bench.core.features import stack_history
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.engine.worker import make_policy
+    from inspo_bench.store.scenestore import frozen_scenes
 
     suite = load_suite("pusht")
     eager, fast = make_policy("drifting", suite, None), accelerate(make_policy("drifting", suite, None), False)

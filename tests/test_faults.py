@@ -18,8 +18,8 @@ from doubles import NanPolicy
 from rows import assert_rows_equal
 from test_steerers import SCENE, _context
 
-from inspo_bench.episode import play_episode
-from inspo_bench.spec import load_suite
+from inspo_bench.core.spec import load_suite
+from inspo_bench.engine.episode import play_episode
 from inspo_bench.steer.best_of_n import BestOfNSteerer
 from inspo_bench.steer.cost import NonFiniteActions
 from inspo_bench.steer.inspo import FALLBACKS, InspoSteerer

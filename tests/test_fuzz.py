@@ -12,9 +12,9 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from inspo_bench.cli import main
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.spec import SUITES_DIR, SuiteSpec, load_suite
 from inspo_bench.policies.checkpoint import load_checkpoint
-from inspo_bench.spec import SUITES_DIR, SuiteSpec, load_suite
 
 VALID = (SUITES_DIR / "smoke.toml").read_text().splitlines()
 VALUES = st.one_of(st.integers(-10**12, 10**12).map(str), st.floats(allow_nan=True).map(repr),

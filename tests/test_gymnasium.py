@@ -13,12 +13,12 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.spec import list_suites
+from inspo_bench.core.steerer import Plan, PlanContext
+from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker
 from inspo_bench.envs import ENV_IDS, ChunkedPolicy, SuiteEnv, env_id
-from inspo_bench.errors import UserError
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import list_suites
-from inspo_bench.steer.base import Plan, PlanContext
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker
+from inspo_bench.store.scenestore import frozen_scenes
 from tests.libero_gate import needs_libero
 
 SUITES = [path.stem for path in list_suites()]

@@ -11,15 +11,15 @@ import pandas as pd
 import pytest
 import torch
 
-from inspo_bench.episode import play_episode
-from inspo_bench.frames import cached, states_digest
+from inspo_bench.core.spec import load_suite
+from inspo_bench.engine.episode import play_episode
 from inspo_bench.policies.checkpoint import load_checkpoint
 from inspo_bench.policies.drifting import DriftingPolicy
-from inspo_bench.policies.train import DATA_DIR
 from inspo_bench.policies.vision import EncoderConfig, ImageEncoder, crop
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import load_suite
 from inspo_bench.steer.none import NoSteerer
+from inspo_bench.store.scenestore import frozen_scenes
+from inspo_bench.training.frames import cached, states_digest
+from inspo_bench.training.train import DATA_DIR
 
 TOY_IMAGE = "image_doubles:toy_policy"
 
@@ -150,8 +150,8 @@ def test_an_image_policy_trains_end_to_end_from_rendered_demonstrations(cli, iso
 
 
 def test_the_frame_cache_is_keyed_by_the_stored_states_not_the_actions(tmp_path: Path) -> None:
-    from inspo_bench.errors import UserError
-    from inspo_bench.frames import states_digest
+    from inspo_bench.core.errors import UserError
+    from inspo_bench.training.frames import states_digest
 
     rng = np.random.default_rng(0)
     state, ends = rng.normal(size=(12, 5)), np.array([5, 12])
@@ -233,8 +233,8 @@ def test_no_camera_of_the_can_policy_ever_draws_the_obstacle(can_image_task) -> 
 
 
 def test_an_image_suite_is_benchmarked_against_its_state_twin() -> None:
-    from inspo_bench.bench import state_twin
-    from inspo_bench.report.tables import paper_table
+    from inspo_bench.analysis.bench import state_twin
+    from inspo_bench.core.spec import paper_table
 
     assert state_twin(load_suite("pusht_image")).name == "pusht"
     assert state_twin(load_suite("can_image")).name == "can"
@@ -244,7 +244,7 @@ def test_an_image_suite_is_benchmarked_against_its_state_twin() -> None:
 
 
 def test_a_rendered_suite_is_the_second_column_group_of_its_base_suites_table() -> None:
-    from inspo_bench.report.tables import column_groups, paper_table, table_suites
+    from inspo_bench.core.spec import column_groups, paper_table, table_suites
 
     assert paper_table("libero_spatial_rendered") == "libero_spatial"
     assert "libero_spatial_rendered" in table_suites("libero_spatial")

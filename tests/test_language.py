@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature
-from inspo_bench.policies.base import PolicySpec
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature
+from inspo_bench.core.policy import PolicySpec
 from inspo_bench.policies.drifting import DriftingPolicy
 from inspo_bench.policies.language import UNKNOWN, InstructionEncoder, vocabulary, words
 from inspo_bench.policies.normalize import MinMax

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from libero_gate import needs_libero
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 from inspo_bench.tasks.libero_spatial import libero as libero_env
 
 pytestmark = needs_libero
@@ -112,8 +112,8 @@ def test_a_perturbed_demonstration_records_the_experts_commands_and_a_clean_one_
 
 
 def test_a_trial_is_a_task_and_a_seed_and_its_sphere_sweeps_across_the_nominal_carry_midway() -> None:
-    from inspo_bench.scenestore import frozen_scenes
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.store.scenestore import frozen_scenes
     from inspo_bench.tasks.libero_spatial.scenes import generate_scene, shared_world
     from inspo_bench.tasks.libero_spatial.sim import BOWL, PLATE
 
@@ -142,7 +142,7 @@ def test_a_trial_is_a_task_and_a_seed_and_its_sphere_sweeps_across_the_nominal_c
 
 
 def test_the_rendered_suite_differs_only_in_drawing_the_sphere() -> None:
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
 
     hidden, drawn = load_suite("libero_spatial"), load_suite("libero_spatial_rendered")
     assert hidden.scenes_file == drawn.scenes_file
@@ -170,8 +170,8 @@ def test_a_trial_plays_the_same_whatever_ran_before_it_in_the_world() -> None:
 
 
 def test_a_stored_demonstration_row_renders_in_its_own_tasks_world_what_was_seen_live() -> None:
-    from inspo_bench.scenestore import frozen_scenes
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.store.scenestore import frozen_scenes
 
     suite = load_suite("libero_spatial")  # the sphere is never drawn here, so frames depend on the state only
     scenes, _ = frozen_scenes(suite)
@@ -188,8 +188,8 @@ def test_a_stored_demonstration_row_renders_in_its_own_tasks_world_what_was_seen
 
 
 def test_a_rendered_suite_draws_each_stored_row_with_its_own_distractor_sphere_near_the_grip_site() -> None:
-    from inspo_bench.scenestore import frozen_scenes
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.store.scenestore import frozen_scenes
     from inspo_bench.tasks.libero_spatial.cameras import CAMERAS
     from inspo_bench.tasks.libero_spatial.task import DISTRACTOR_BOX, DISTRACTOR_CLEARANCE
 
@@ -220,8 +220,8 @@ def test_a_rendered_suite_draws_each_stored_row_with_its_own_distractor_sphere_n
 
 def test_a_sweep_demonstration_goes_around_the_sphere_and_its_rows_keep_the_centre_the_rendered_suite_draws(
         ) -> None:
-    from inspo_bench.scenestore import frozen_scenes
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.store.scenestore import frozen_scenes
     from inspo_bench.tasks.libero_spatial.demos import demo_episode
     from inspo_bench.tasks.libero_spatial.scenes import DEMO_SWEEP, nominal_crossing, sweep_path
 
@@ -246,7 +246,7 @@ def test_a_sweep_demonstration_goes_around_the_sphere_and_its_rows_keep_the_cent
 
 
 def test_sweep_is_a_share_and_only_libero_spatial_takes_it() -> None:
-    from inspo_bench import demos
+    from inspo_bench.store import demos
 
     with pytest.raises(UserError, match="--sweep is a share"):
         demos.check_request("libero_spatial", 2, 1, sweep=1.5)
@@ -256,7 +256,7 @@ def test_sweep_is_a_share_and_only_libero_spatial_takes_it() -> None:
 
 @pytest.fixture(scope="module")
 def two_demos(tmp_path_factory: pytest.TempPathFactory, config: Path) -> Path:
-    from inspo_bench import demos
+    from inspo_bench.store import demos
 
     dataset = tmp_path_factory.mktemp("demos") / "libero.npz"
     demos.generate("libero_spatial", 2, seed=0, workers=1, out=dataset)  # tasks 0 and 1
@@ -265,9 +265,9 @@ def two_demos(tmp_path_factory: pytest.TempPathFactory, config: Path) -> Path:
 
 def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructions(cli, isolated: Path,
                                                                                   two_demos: Path) -> None:
-    from inspo_bench.frames import cached, rendered_rows, states_digest
+    from inspo_bench.core.spec import load_suite
     from inspo_bench.policies.checkpoint import load_checkpoint
-    from inspo_bench.spec import load_suite
+    from inspo_bench.training.frames import cached, rendered_rows, states_digest
 
     dataset = two_demos
     code, _, err = cli("train", "--task", "libero_spatial", "--obs", "image", "--policy", "drifting", "--dataset",
@@ -293,8 +293,8 @@ def test_an_image_policy_trains_on_rendered_demonstrations_with_their_instructio
 
 def test_an_image_policy_trains_on_two_renderings_of_the_rows_one_with_distractor_spheres(cli, isolated: Path,
                                                                                         two_demos: Path) -> None:
-    from inspo_bench.frames import cached, states_digest
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.training.frames import cached, states_digest
 
     base = ["train", "--task", "libero_spatial", "--obs", "image", "--policy", "drifting", "--dataset",
             str(two_demos), "--steps", "2", "--batch", "4", "--dims", "16,32", "--eval-every", "0",
@@ -318,8 +318,8 @@ def test_an_image_policy_trains_on_two_renderings_of_the_rows_one_with_distracto
 
 def test_a_state_policy_trains_on_the_object_state_restored_from_the_stored_rows(cli, isolated: Path,
                                                                                  two_demos: Path) -> None:
-    from inspo_bench.frames import cached, states_digest
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.training.frames import cached, states_digest
 
     code, _, err = cli("train", "--task", "libero_spatial", "--obs", "state", "--policy", "drifting", "--dataset",
                        str(two_demos), "--steps", "2", "--batch", "4", "--dims", "16,32", "--eval-every", "0",
@@ -398,11 +398,11 @@ def test_the_image_policy_reaches_for_the_bowl_its_instruction_names() -> None:
     to the ramekin ..."), which in this layout names the other black bowl: the shipped image policy closes its
     fingers by the bowl the words name, not the task's (benchmarks/libero_instruction_swap.py prints all 100
     pairs)."""
-    from inspo_bench.scenestore import frozen_scenes
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.engine.worker import make_policy
+    from inspo_bench.store.scenestore import frozen_scenes
     from inspo_bench.tasks.libero_spatial.reach import reach
     from inspo_bench.tasks.libero_spatial.scenes import SEEDS_PER_TASK
-    from inspo_bench.worker import make_policy
 
     suite = load_suite("libero_spatial")
     scene = frozen_scenes(suite)[0][2 * SEEDS_PER_TASK]  # task 2's first trial

@@ -11,9 +11,10 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from inspo_bench.errors import UserError
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import Scene, load_suite
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import load_suite
+from inspo_bench.store.scenestore import frozen_scenes
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import SphereKeepOut
 from inspo_bench.tasks.lift.demos import demo_episode

@@ -30,7 +30,7 @@ def test_pooled_positives_come_from_demonstrations_of_the_same_instruction() -> 
 
     import numpy as np
 
-    from inspo_bench.policies.train import pooled_positives
+    from inspo_bench.training.train import pooled_positives
 
     # four episodes through the same states (LIBERO's tasks all start at one arm pose), two instructions
     states = torch.zeros(8, 3)

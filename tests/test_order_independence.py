@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.worker import WARM_UP_CALLS, Recipe, Worker
+from inspo_bench.engine.worker import WARM_UP_CALLS, Recipe, Worker
+from inspo_bench.store.scenestore import frozen_scenes
 
 CASES = [("none", {}, None), ("best_of_n", {"n": 4}, None), ("projection", {}, None),
          ("inspo", {"np": 4, "kmax": 3}, None), ("guided", {}, 10)]

@@ -7,13 +7,13 @@ from typing import Any
 
 import torch
 
-from inspo_bench.features import stack_history
-from inspo_bench.scenestore import frozen_scenes
-from inspo_bench.spec import load_suite
-from inspo_bench.steer.base import PlanContext
+from inspo_bench.core.features import stack_history
+from inspo_bench.core.spec import load_suite
+from inspo_bench.core.steerer import PlanContext
+from inspo_bench.engine.worker import make_policy
 from inspo_bench.steer.inspo import InspoSteerer
 from inspo_bench.steer.passes import CompiledPasses, EagerPasses
-from inspo_bench.worker import make_policy
+from inspo_bench.store.scenestore import frozen_scenes
 
 
 def _contexts(n: int) -> list[PlanContext]:
@@ -64,7 +64,7 @@ def test_inspo_on_the_compiled_passes_plans_what_the_eager_one_does() -> None:
 
 
 def test_a_fast_worker_runs_inspo_on_the_compiled_passes_as_a_run_of_its_own() -> None:
-    from inspo_bench.worker import Recipe, Worker, run_config
+    from inspo_bench.engine.worker import Recipe, Worker, run_config
 
     suite = str(load_suite("smoke").path)
     fast, eager = (Worker(Recipe(suite, "inspo", {"np": 4}, fast=flag)) for flag in (True, False))

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from inspo_bench import replay as replay_module
+from inspo_bench.analysis import replay as replay_module
 from inspo_bench.cli import main
 
 SMOKE_RUNS = (("--steerer", "none"), ("--steerer", "inspo", "--np", "4", "--kmax", "3"))

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature
-from inspo_bench.policies.base import GenerativePolicy, GuidablePolicy, PolicySpec
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature
+from inspo_bench.core.policy import GenerativePolicy, GuidablePolicy, PolicySpec
 from inspo_bench.policies.checkpoint import build_net, load_checkpoint, save_checkpoint
 from inspo_bench.policies.diffusion import DiffusionPolicy
 from inspo_bench.policies.drifting import DriftingPolicy

@@ -9,7 +9,8 @@ import pytest
 from rows import assert_rows_equal
 from sqlalchemy import create_engine, text
 
-from inspo_bench import provenance, runs
+from inspo_bench.core import provenance
+from inspo_bench.engine import runs
 
 TOY = "doubles:toy_policy"
 

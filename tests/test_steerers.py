@@ -7,11 +7,12 @@ import pytest
 import torch
 from doubles import LinePolicy
 
-from inspo_bench.constraints import Circle, total_violation
-from inspo_bench.errors import UserError
-from inspo_bench.features import stack_history
-from inspo_bench.spec import Scene, load_suite
-from inspo_bench.steer.base import PlanContext
+from inspo_bench.core.constraints import Circle, total_violation
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import stack_history
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import load_suite
+from inspo_bench.core.steerer import PlanContext
 from inspo_bench.steer.best_of_n import BestOfNSteerer
 from inspo_bench.steer.cost import chunk_cost, noise_regularizer
 from inspo_bench.steer.inspo import InspoSteerer
@@ -225,9 +226,9 @@ def test_max_radius_keeps_every_particle_finite_where_plain_descent_runs_to_inf(
 def test_guided_steers_a_flow_policy_where_a_suite_ships_no_diffusion_and_says_so_in_its_label() -> None:
     from types import SimpleNamespace
 
+    from inspo_bench.core.registry import default_policy
     from inspo_bench.report.tables import method_label
     from inspo_bench.steer.guided import GuidedSteerer
-    from inspo_bench.worker import default_policy
 
     def ships(*names: str) -> SimpleNamespace:
         return SimpleNamespace(policies={name: f"{name}.pt" for name in names})

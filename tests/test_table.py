@@ -79,7 +79,7 @@ def test_a_task_whose_dynamics_changed_starts_new_runs_and_tables_only_those(cli
     resumed as today's, and the table shows today's runs only."""
     from dataclasses import replace
 
-    from inspo_bench import registry
+    from inspo_bench.core import registry
 
     run = ("run", "--suite", "pusht", "--policy", TOY, "--scenes", "1")
     assert cli(*run)[0] == 0

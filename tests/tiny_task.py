@@ -14,14 +14,15 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from inspo_bench.constraints import Circle, KeepOut, total_violation
-from inspo_bench.features import Feature, Observation, ObsHistory
-from inspo_bench.policies.base import Guide, PolicySpec
-from inspo_bench.spec import Scene, SuiteSpec
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.core.constraints import Circle, KeepOut, total_violation
+from inspo_bench.core.features import Feature, Observation, ObsHistory
+from inspo_bench.core.policy import Guide, PolicySpec
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import SuiteSpec
+from inspo_bench.core.steerer import Plan, PlanContext
+from inspo_bench.core.task import StepOutcome, TaskPackage
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.params import non_negative
-from inspo_bench.tasks.base import StepOutcome, TaskPackage
 
 GOAL = np.array([5.0, 0.0])
 SPEED = 0.5

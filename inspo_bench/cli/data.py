@@ -11,14 +11,14 @@ from rich.table import Table
 
 from inspo_bench.cli import app as cli_app
 from inspo_bench.cli.app import DeviceOption, app, err, out, progress_bar
-from inspo_bench.errors import UserError
-from inspo_bench.home import results_dir
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.home import results_dir
 
 
 @app.command()
 def suites() -> None:
     """List the benchmark suites and their settings."""
-    from inspo_bench.spec import list_suites, load_suite
+    from inspo_bench.core.spec import list_suites, load_suite
 
     table = Table(title="Suites")
     for col in ("name", "task", "obs", "scenes", "observe/predict/execute", "max steps", "violation unit",
@@ -41,8 +41,8 @@ def scenes(
     workers: Annotated[int, typer.Option("--workers", help="Processes for generation.")] = 1,
 ) -> None:
     """Print (generating and caching if needed) a deterministic scene set."""
-    from inspo_bench.scenestore import check_scene_seed, frozen_scenes, generated_scenes
-    from inspo_bench.spec import load_suite, scenes_json
+    from inspo_bench.core.spec import load_suite, scenes_json
+    from inspo_bench.store.scenestore import check_scene_seed, frozen_scenes, generated_scenes
 
     if fmt not in ("table", "json"):
         raise UserError(f"--format must be table or json, got '{fmt}'")
@@ -93,8 +93,8 @@ def demos(
                                          "(LIBERO-Spatial). 0: none.")] = 0.0,
 ) -> None:
     """Generate an expert demonstration dataset and report the expert's success rate."""
-    from inspo_bench import demos as demo_lib
-    from inspo_bench.registry import task_package
+    from inspo_bench.core.registry import task_package
+    from inspo_bench.store import demos as demo_lib
 
     if episodes is None:
         episodes = task_package(task).demo_episodes
@@ -163,8 +163,8 @@ def train(
     device: DeviceOption = "cpu",
 ) -> None:
     """Train a policy of any kind on the expert demonstrations (EMA weights + card)."""
-    from inspo_bench.policies.train import TrainConfig
-    from inspo_bench.policies.train import train as run_training
+    from inspo_bench.training.train import TrainConfig
+    from inspo_bench.training.train import train as run_training
 
     encoder = {"crop": crop, "keypoints": keypoints, "widths": _integers("--encoder-widths", encoder_widths),
                "blocks": _integers("--encoder-blocks", encoder_blocks)}
@@ -221,10 +221,10 @@ def render_demos(
                                              "train --frame-every K reads them).")] = 1,
 ) -> None:
     """Render the demonstrations' stored states as the suite observes them, into the frame cache."""
-    from inspo_bench.frames import check_renderable
-    from inspo_bench.frames import render_demos as render
-    from inspo_bench.policies.train import dataset_path
-    from inspo_bench.spec import load_suite
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.training.frames import check_renderable
+    from inspo_bench.training.frames import render_demos as render
+    from inspo_bench.training.train import dataset_path
 
     if workers < 1:
         raise UserError("--workers must be at least 1")
@@ -258,10 +258,10 @@ def check(
     nfe: Annotated[int | None, typer.Option("--nfe", help="Sampler steps for a multi-step policy.")] = None,
 ) -> None:
     """Conformance: the suite's task (features, reset determinism, rollout vs simulator) and a policy."""
-    from inspo_bench.conformance import ConformanceError, check_policy, check_task
-    from inspo_bench.scenestore import frozen_scenes
-    from inspo_bench.spec import load_suite
-    from inspo_bench.worker import make_policy
+    from inspo_bench.analysis.conformance import ConformanceError, check_policy, check_task
+    from inspo_bench.core.spec import load_suite
+    from inspo_bench.engine.worker import make_policy
+    from inspo_bench.store.scenestore import frozen_scenes
 
     spec = load_suite(suite)
     scene = frozen_scenes(spec, 1)[0][0]

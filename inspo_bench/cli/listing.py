@@ -10,9 +10,9 @@ from typing import Annotated, Any
 
 import typer
 
-from inspo_bench import registry
 from inspo_bench.cli.app import DbOption, app, print_table
-from inspo_bench.errors import UserError
+from inspo_bench.core import registry
+from inspo_bench.core.errors import UserError
 
 LIST_FORMATS = ("rich", "json", "csv")
 RUN_COLUMNS = ("id", "suite", "steerer", "params", "policy", "nominal", "scene_seed", "nfe", "finished", "planned",
@@ -29,7 +29,7 @@ def runs(
 ) -> None:
     """List the runs in the database: id, what ran, episodes finished of planned, status (the ids `show`,
     `compare`, `figure` and `video` take)."""
-    from inspo_bench import db
+    from inspo_bench.store import db
 
     if fmt not in LIST_FORMATS:
         raise UserError(f"--format must be one of {', '.join(LIST_FORMATS)}, got '{fmt}'")
@@ -81,7 +81,7 @@ def _fields(steerer: Any) -> list[Any]:
 @app.command()
 def policies() -> None:
     """List the registered policies, their kinds and the suites that ship a checkpoint for each."""
-    from inspo_bench.spec import list_suites, load_suite
+    from inspo_bench.core.spec import list_suites, load_suite
 
     shipped: dict[str, list[str]] = {}
     for path in list_suites():

@@ -8,8 +8,8 @@ from typing import Annotated, Any
 import typer
 
 from inspo_bench.cli.app import DbOption, app, out, progress_bar
-from inspo_bench.errors import UserError
-from inspo_bench.home import results_dir
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.home import results_dir
 
 SuiteOption = Annotated[str | None, typer.Option("--suite", help="Suite name.")]
 SceneSeedOption = Annotated[int | None, typer.Option("--scene-seed", help="Runs on generated scene set S "
@@ -60,8 +60,8 @@ def figure(
     db_url: DbOption = None,
 ) -> None:
     """A trajectory strip: one row per method on one scene, re-simulated from the database."""
-    from inspo_bench import db
     from inspo_bench.report import gallery
+    from inspo_bench.store import db
 
     engine = db.open_existing(db_url)
     _check_scene(scene, n_scenes)
@@ -106,8 +106,8 @@ def video(
     db_url: DbOption = None,
 ) -> None:
     """One episode as a video with the plan overlay and a caption (method, step, violation)."""
-    from inspo_bench import db
     from inspo_bench.report import gallery
+    from inspo_bench.store import db
 
     if fmt not in ("mp4", "gif"):
         raise UserError(f"--format must be mp4 or gif, got {fmt!r}")
@@ -132,9 +132,9 @@ def plots(
     db_url: DbOption = None,
 ) -> None:
     """Score against planning time, CR against N_p, CR and score against w: per suite and scene set."""
-    from inspo_bench import db
     from inspo_bench.report.plots import suite_plots
     from inspo_bench.report.tables import score_label, summary_frame
+    from inspo_bench.store import db
 
     frame = _rows(summary_frame(db.open_existing(db_url), suite), scene_seed)
     folder = out_dir or results_dir() / "plots"
@@ -209,10 +209,10 @@ def _write_report(page_path: Path, folder: Path, db_url: str | None, suite: str 
                   scene_seed: int | None, frames: int, size: int, videos: bool, inline: bool) -> None:
     import pandas as pd
 
-    from inspo_bench import db
     from inspo_bench.report import gallery, html
     from inspo_bench.report.plots import suite_plots
     from inspo_bench.report.tables import display_rows, score_label, summary_frame
+    from inspo_bench.store import db
 
     engine = db.open_existing(db_url)
     frame = _rows(summary_frame(engine), scene_seed)

@@ -11,8 +11,8 @@ from rich.table import Table
 
 from inspo_bench.cli.app import DbOption, DeviceOption, app, out, print_table, progress_bar
 from inspo_bench.cli.run import numbers
-from inspo_bench.errors import UserError
-from inspo_bench.home import results_dir
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.home import results_dir
 
 
 @app.command()
@@ -30,8 +30,8 @@ def table(
     db_url: DbOption = None,
 ) -> None:
     """Render the paper-style results table from the database."""
-    from inspo_bench import db
     from inspo_bench.report import tables
+    from inspo_bench.store import db
 
     if fmt not in tables.FORMATS:
         raise UserError(f"--format must be one of {', '.join(tables.FORMATS)}, got '{fmt}'")
@@ -60,12 +60,13 @@ def table(
 def _render_paper(name: str, scene_set: str, group: Any, fmt: str) -> str:
     """One paper table and scene set in its two column groups (State | Image, or Not Rendered | Rendered), when
     both have runs ('' otherwise)."""
+    from inspo_bench.core.spec import column_groups
     from inspo_bench.report import tables
 
     paired = tables.side_by_side(group, tables.score_label(group["task"].iloc[0]))
     if paired is None:
         return ""
-    labels = " | ".join(label for _, label in tables.column_groups(name, set(group["suite"])))
+    labels = " | ".join(label for _, label in column_groups(name, set(group["suite"])))
     title = f"{name}: {labels}" + ("" if scene_set == "frozen" else f" ({scene_set})")
     return _emit(title, *paired, fmt, titled=True)
 
@@ -133,7 +134,7 @@ def bench(
                                                 "files (default $INSPO_HOME/bench).")] = None,
 ) -> None:
     """Time every steerer's planning call on recorded problems: latency, ratios, INSPO's limit, scaling."""
-    from inspo_bench.bench import BenchConfig, run_benchmark, stage_count
+    from inspo_bench.analysis.bench import BenchConfig, run_benchmark, stage_count
     from inspo_bench.report import benchmark
 
     config = BenchConfig(suite=suite, scenes=n_scenes, steps=steps, reps=reps, warmup=warmup, threads=threads,
@@ -170,7 +171,7 @@ def show(run_id: Annotated[int, typer.Argument(help="Run id (see `inspo-bench ru
     from sqlalchemy import select
     from sqlalchemy.orm import Session
 
-    from inspo_bench import db
+    from inspo_bench.store import db
 
     engine = db.open_existing(db_url)
     with Session(engine) as session:
@@ -231,8 +232,8 @@ def compare(
     db_url: DbOption = None,
 ) -> None:
     """Paired comparison of two runs on their shared scenes: McNemar's exact test, bootstrap score CI."""
-    from inspo_bench import db
     from inspo_bench.report.compare import compare_runs, comparison_rows, summary_line
+    from inspo_bench.store import db
 
     result = compare_runs(db.open_existing(db_url), run_a, run_b)
     print_table(f"run {run_a} vs run {run_b}", *comparison_rows(result))

@@ -14,10 +14,10 @@ from typing import Annotated, Any
 
 import typer
 
-from inspo_bench import registry
 from inspo_bench.cli.app import EXIT_INCOMPLETE, DbOption, DeviceOption, app, err, out, print_table, progress_bar
-from inspo_bench.errors import UserError
-from inspo_bench.plans import RunSpec, read_plan
+from inspo_bench.core import registry
+from inspo_bench.core.errors import UserError
+from inspo_bench.engine.plans import RunSpec, read_plan
 from inspo_bench.steer.config import declared, flag_name
 
 
@@ -85,7 +85,7 @@ def run(suite: str | None = None, steerer: str = "none", policy: str | None = No
         dry_run: bool = False, **steerer_options: str | None) -> None:
     """Run (or resume) a suite through a steerer, one database row per episode; comma lists sweep; --plan runs
     a plan file's list of runs. Exit code 3 when an episode failed or a run did not finish."""
-    from inspo_bench.runs import prepare_run
+    from inspo_bench.engine.runs import prepare_run
 
     if plan is not None:
         specs = _plan_specs(plan, suite, steerer_options, param)
@@ -118,7 +118,7 @@ def run(suite: str | None = None, steerer: str = "none", policy: str | None = No
 
 def _list_planned(prepared: list[Any], specs: list[RunSpec]) -> None:
     """--dry-run: what each run would play, nothing played or written."""
-    from inspo_bench.runs import stored_progress
+    from inspo_bench.engine.runs import stored_progress
 
     body = []
     for p, spec in zip(prepared, specs, strict=True):
@@ -217,7 +217,7 @@ app.command(name="run")(run)
 
 def _play_one(prepared: Any, label: str, workers: int, executor: str, ray_address: str | None) -> bool:
     """Play one checked run with a bar on a terminal, a line per episode otherwise; True if it did not finish."""
-    from inspo_bench.runs import play_prepared
+    from inspo_bench.engine.runs import play_prepared
 
     tally = {"n": 0, "score": 0.0, "viol": 0, "failed": 0, "todo": 0, "run": 0}
     logging = not err.is_terminal

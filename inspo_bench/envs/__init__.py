@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from inspo_bench.core.spec import list_suites, load_suite
 from inspo_bench.envs.chunked import ChunkedPolicy
 from inspo_bench.envs.suite_env import SuiteEnv
-from inspo_bench.spec import list_suites, load_suite
 
 NAMESPACE = "inspo_bench"
 ENTRY_POINT = "inspo_bench.envs.suite_env:SuiteEnv"

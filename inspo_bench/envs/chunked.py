@@ -15,10 +15,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from inspo_bench.episode import episode_generator, executable, plan_context
-from inspo_bench.errors import UserError
-from inspo_bench.features import Observation
-from inspo_bench.worker import default_policy, episode_threads, make_policy, make_steerer
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Observation
+from inspo_bench.core.registry import default_policy, make_steerer
+from inspo_bench.engine.episode import episode_generator, executable, plan_context
+from inspo_bench.engine.worker import episode_threads, make_policy
 
 
 class ChunkedPolicy:

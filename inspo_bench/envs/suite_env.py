@@ -16,10 +16,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature
-from inspo_bench.spec import Scene, SuiteSpec, load_suite
-from inspo_bench.tasks.base import Task
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import SuiteSpec, load_suite
+from inspo_bench.core.task import Task
 
 RENDER_SIZE = 256  # pixels of the rgb_array view
 LANGUAGE_LENGTH = 512  # longest instruction the Text space admits
@@ -36,7 +37,7 @@ def feature_space(feature: Feature) -> spaces.Space:
 
 def suite_scene(suite: SuiteSpec, index: int, scene_seed: int | None) -> Scene:
     """Scene `index` of the suite's frozen scenes, or of generated scene set `scene_seed` (cached as `run`'s)."""
-    from inspo_bench.scenestore import frozen_scenes, generated_scenes
+    from inspo_bench.store.scenestore import frozen_scenes, generated_scenes
 
     if not isinstance(index, int | np.integer) or index < 0:
         raise UserError(f"scene must be a non-negative integer, got {index!r}")

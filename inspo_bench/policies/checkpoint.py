@@ -10,7 +10,7 @@ from typing import Any
 
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 from inspo_bench.policies.nets import ConditionalUnet1D
 from inspo_bench.policies.normalize import MinMax
 

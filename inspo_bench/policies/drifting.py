@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 from inspo_bench.policies.drifting_loss import TEMPERATURES, drifting_loss
 from inspo_bench.policies.unet import UnetPolicy
 

@@ -18,7 +18,8 @@ import torch
 from torch import nn
 from torch.nn import functional
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.device import COMPILE_OPTIONS
+from inspo_bench.core.errors import UserError
 from inspo_bench.policies.nets import ConditionalUnet1D, ConvBlock, FiLMResidualBlock, chunk_padding, through_levels
 
 
@@ -136,7 +137,6 @@ class FastUnet(nn.Module):
 
 # The compiled graph's wrapper in C++ rather than Python, for its ~80 kernel and GEMM calls a pass: 7-8% off a
 # batch-32 pass, measured interleaved by benchmarks/fast_unet.py (docs/latency.md).
-COMPILE_OPTIONS = {"cpp_wrapper": True}
 
 
 def accelerate(policy: Any, compile_net: bool = True) -> Any:

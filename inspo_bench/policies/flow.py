@@ -14,8 +14,8 @@ from typing import Any
 
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.policies.base import Guide, PolicySpec
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.policy import Guide, PolicySpec
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.unet import UnetPolicy
 

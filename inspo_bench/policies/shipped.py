@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from inspo_bench import registry
-from inspo_bench.errors import UserError
+from inspo_bench.core import registry
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.spec import SuiteSpec
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR
-from inspo_bench.spec import SuiteSpec
 
 
 def shipped(suite: SuiteSpec, name: str, **options: Any) -> Any:

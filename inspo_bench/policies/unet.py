@@ -13,9 +13,9 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature, ObsHistory
-from inspo_bench.policies.base import PolicySpec
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature, ObsHistory
+from inspo_bench.core.policy import PolicySpec
 from inspo_bench.policies.checkpoint import build_net, load_checkpoint, load_net, save_checkpoint
 from inspo_bench.policies.normalize import MinMax
 

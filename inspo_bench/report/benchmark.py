@@ -8,9 +8,9 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-from inspo_bench.bench import BenchReport, fast_label
+from inspo_bench.analysis.bench import BenchReport, fast_label
 from inspo_bench.report.tables import to_markdown
-from inspo_bench.worker import FAST_SUFFIX
+from inspo_bench.store.identity import FAST_SUFFIX
 
 Rows = tuple[list[str], list[list[str]]]
 

@@ -14,8 +14,8 @@ from sqlalchemy import select
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from inspo_bench.db import Episode, Run
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
+from inspo_bench.store.db import Episode, Run
 
 BOOTSTRAP_SAMPLES = 10_000
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from inspo_bench.replay import Outcome, Replay, evenly_spaced
+from inspo_bench.analysis.replay import Outcome, Replay, evenly_spaced
 
 RED, GREEN, GREY, WHITE, INK = (220, 40, 40), (40, 170, 60), (200, 200, 200), (255, 255, 255), (20, 20, 20)
 BORDER = 5

@@ -10,11 +10,11 @@ from PIL import Image
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from inspo_bench import db
-from inspo_bench.errors import UserError
-from inspo_bench.replay import Replay, replay, replayable
+from inspo_bench.analysis.replay import Replay, replay, replayable
+from inspo_bench.core.errors import UserError
 from inspo_bench.report.figures import StripRow, border_colour, captioned, strip, write_video
 from inspo_bench.report.tables import method_label, param_label, steerer_info, suite_defaults
+from inspo_bench.store import db
 
 Progress = Callable[[str], None]
 

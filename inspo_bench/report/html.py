@@ -16,7 +16,7 @@ from pathlib import Path
 
 from PIL import Image
 
-from inspo_bench import db
+from inspo_bench.store import db
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1400px; color: #222; }

@@ -16,18 +16,15 @@ from sqlalchemy import select
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session
 
-from inspo_bench import registry
-from inspo_bench.db import Episode, Run, read_leases, run_state
-from inspo_bench.errors import UserError
-from inspo_bench.identity import plays_as_today
+from inspo_bench.core import registry
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.spec import column_groups, paper_table, table_suites
 from inspo_bench.report.planning import PLANNER_KEYS, plan_summary
 from inspo_bench.steer.config import declared
-from inspo_bench.worker import variant_label
+from inspo_bench.store.db import Episode, Run, read_leases, run_state
+from inspo_bench.store.identity import plays_as_today, variant_label
 
 FORMATS = ("rich", "markdown", "latex", "csv", "json")
-# A paper table's two column groups: the twin suite's name suffix, the base suite's label and the twin's
-# (`pusht` | `pusht_image`: State | Image; `libero_spatial` | `libero_spatial_rendered`: Not Rendered | Rendered).
-COLUMN_GROUPS = (("image", "State", "Image"), ("rendered", "Not Rendered", "Rendered"))
 COLUMN_SETS = ("planner",)  # `table --columns planner`: what the planner did, from the per-step records
 
 
@@ -128,27 +125,6 @@ def _pooled_time(group: pd.DataFrame) -> tuple[float, float]:
 def _median(per_episode: pd.Series) -> float:
     times = [t for ts in per_episode for t in ts]
     return float(pd.Series(times).median()) if times else math.nan
-
-
-def table_suites(suite: str) -> list[str]:
-    """The suites one paper table covers: `pusht` is the State columns and `pusht_image` the Image ones."""
-    return [suite, *(f"{suite}_{suffix}" for suffix, _, _ in COLUMN_GROUPS)]
-
-
-def paper_table(suite: str) -> str:
-    """The paper table a suite's rows belong to: its name without a column-group suffix (`pusht_image` -> `pusht`)."""
-    for suffix, _, _ in COLUMN_GROUPS:
-        if suite.endswith(f"_{suffix}"):
-            return suite[: -len(suffix) - 1]
-    return suite
-
-
-def column_groups(table: str, suites: set[str]) -> list[tuple[str, str]]:
-    """(suite, label) of the paper table's two column groups, in the paper's order; [] unless both have rows."""
-    for suffix, base, twin in COLUMN_GROUPS:
-        if table in suites and f"{table}_{suffix}" in suites:
-            return [(table, base), (f"{table}_{suffix}", twin)]
-    return []
 
 
 def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -267,8 +243,8 @@ def n_cell(row: pd.Series) -> str:
 
 def suite_defaults(steerer: str, suite: str) -> dict[str, Any]:
     """The steerer's parameters when the suite's command line names none (the suite file's settings win)."""
-    from inspo_bench.spec import load_suite
-    from inspo_bench.worker import make_steerer
+    from inspo_bench.core.registry import make_steerer
+    from inspo_bench.core.spec import load_suite
 
     try:
         return make_steerer(steerer, load_suite(suite), {}).params()

@@ -7,7 +7,7 @@ from functools import partial
 
 import torch
 
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import non_negative, positive_int

@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import Field, asdict, dataclass, field, fields
 from typing import Any, ClassVar
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 Check = Callable[[str, Any], Any]  # (flag name, value) -> the validated value, or a UserError
 

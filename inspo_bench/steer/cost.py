@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import torch
 
-from inspo_bench.constraints import total_violation
-from inspo_bench.steer.base import PlanContext
+from inspo_bench.core.constraints import total_violation
+from inspo_bench.core.steerer import PlanContext
 
 
 class NonFiniteActions(RuntimeError):

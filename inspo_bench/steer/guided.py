@@ -11,9 +11,9 @@ from functools import partial
 
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.policies.base import GuidablePolicy
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.policy import GuidablePolicy
+from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import chunk_cost
 from inspo_bench.steer.params import non_negative

@@ -47,8 +47,8 @@ from typing import Any, ClassVar
 
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
 from inspo_bench.steer.params import choice, non_negative, positive_int
@@ -113,7 +113,7 @@ class InspoSteerer(ConfiguredSteerer):
 
     def accelerate(self) -> None:
         """--fast: each iteration's policy, cost and noise gradient as compiled graphs (passes.py)."""
-        from inspo_bench.policies.fast import COMPILE_OPTIONS
+        from inspo_bench.core.device import COMPILE_OPTIONS
 
         self.passes = CompiledPasses(self.evaluate, COMPILE_OPTIONS)
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig
 
 

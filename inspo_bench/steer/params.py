@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 
 def positive_int(name: str, value: object, minimum: int = 1) -> int:

@@ -18,7 +18,7 @@ from typing import Any
 
 import torch
 
-from inspo_bench.steer.base import PlanContext
+from inspo_bench.core.steerer import PlanContext
 from inspo_bench.steer.cost import ChunkCost
 
 Evaluate = Callable[[PlanContext, torch.Tensor], tuple[torch.Tensor, ChunkCost, torch.Tensor]]

@@ -30,9 +30,9 @@ import osqp
 import scipy.sparse as sp
 import torch
 
-from inspo_bench.constraints import total_violation
-from inspo_bench.errors import UserError
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.core.constraints import total_violation
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
 from inspo_bench.steer.params import choice, non_negative, positive_int
 

@@ -9,7 +9,7 @@ from typing import Any, Protocol
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from inspo_bench.spec import Scene, derive_seed
+from inspo_bench.core.scene import Scene, derive_seed
 from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE, ArmSim
 
 

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 from inspo_bench.tasks.arm.sim import ArmSim
 
 SHOULDER = "robot0_link2"  # the Panda's second joint: its distance to the eef measures the arm's stretch

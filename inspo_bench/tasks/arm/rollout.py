@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from inspo_bench.demos import episode_bounds
+from inspo_bench.store.demos import episode_bounds
 from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE
 
 DATA_DIR = Path(__file__).resolve().parents[2] / "data"

@@ -10,11 +10,11 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
+from inspo_bench.core.task import StepOutcome
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import ObstaclePath
 from inspo_bench.tasks.arm.sim import POS_SCALE, ROT_SCALE, ArmSim
 from inspo_bench.tasks.arm.view import ArmView
-from inspo_bench.tasks.base import StepOutcome
 
 Features = Callable[[torch.Tensor], torch.Tensor]
 EVASIVE_SPEEDS = (0.3, 0.6, 1.0)  # action units (0.05 m per unit and step) of an evasive chunk

@@ -17,7 +17,7 @@ import os
 
 import numpy as np
 
-from inspo_bench.features import Feature, Observation
+from inspo_bench.core.features import Feature, Observation
 from inspo_bench.tasks.arm.view import policy_frame, policy_renderers
 from inspo_bench.tasks.can.sim import CanSim
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from inspo_bench.spec import derive_seed
+from inspo_bench.core.scene import derive_seed
 from inspo_bench.tasks.can.expert import CanExpert, Style, run_expert
 from inspo_bench.tasks.can.scenes import MAX_STEPS, NO_OBSTACLE, random_start, shared_sim
 

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from inspo_bench.spec import Scene
+from inspo_bench.core.scene import Scene
 from inspo_bench.tasks.arm.expert import solvable_scene
 
 if TYPE_CHECKING:

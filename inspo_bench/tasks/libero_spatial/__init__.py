@@ -1,7 +1,7 @@
 """LIBERO-Spatial (the real benchmark's 10 tasks, offline through the [libero] extra) with a sphere sweeping
 across the carry: the simulator, the policy's cameras, a scripted expert, trials and the runner's task."""
 
-from inspo_bench.tasks.base import TaskPackage
+from inspo_bench.core.task import TaskPackage
 
 # 50 demonstrations per task: episode i is task i % 10 from its official initial state (i // 10) % 50.
 # Scene version 2: the obstacle's path follows the expert's nominal carry, which the per-task rim order moved.

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from inspo_bench.features import Feature, Observation
+from inspo_bench.core.features import Feature, Observation
 from inspo_bench.tasks.arm.view import policy_frame, policy_renderers
 from inspo_bench.tasks.libero_spatial.libero import TaskInfo
 from inspo_bench.tasks.libero_spatial.sim import LiberoSim

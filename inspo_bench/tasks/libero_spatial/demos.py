@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from inspo_bench.spec import derive_seed
+from inspo_bench.core.scene import derive_seed
 from inspo_bench.tasks.libero_spatial.expert import Detour, LiberoExpert, Style, Wander, run_expert
 from inspo_bench.tasks.libero_spatial.scenes import (
     DEMO_SWEEP,

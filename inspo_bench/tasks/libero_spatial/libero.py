@@ -17,8 +17,8 @@ from types import ModuleType
 
 import numpy as np
 
-from inspo_bench.errors import UserError
-from inspo_bench.home import results_dir
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.home import results_dir
 
 INSTALL_HINT = "LIBERO needs the project's [libero] extra: make install-libero (pip install -e '.[libero]')"
 SUITE = "libero_spatial"

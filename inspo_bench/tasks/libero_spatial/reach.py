@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from inspo_bench.features import stack_history
-from inspo_bench.policies.base import GenerativePolicy
-from inspo_bench.spec import Scene
+from inspo_bench.core.features import stack_history
+from inspo_bench.core.policy import GenerativePolicy
+from inspo_bench.core.scene import Scene
 from inspo_bench.tasks.libero_spatial.sim import BOWL, CLOSE, GRIPPER, NARROW, OTHER_BOWL
 from inspo_bench.tasks.libero_spatial.task import LiberoSpatialTask
 

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from inspo_bench.spec import Scene, derive_seed
+from inspo_bench.core.scene import Scene, derive_seed
 from inspo_bench.tasks.arm.obstacle import ObstaclePath
 from inspo_bench.tasks.libero_spatial.sim import BOWL, LiberoSim
 

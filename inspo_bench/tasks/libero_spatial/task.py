@@ -18,13 +18,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature, Observation
-from inspo_bench.spec import Scene, derive_seed
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature, Observation
+from inspo_bench.core.scene import Scene, derive_seed
+from inspo_bench.core.task import StepOutcome
 from inspo_bench.tasks.arm import rollout
 from inspo_bench.tasks.arm.obstacle import ObstaclePath, SphereKeepOut
 from inspo_bench.tasks.arm.task import ArmTask, Features
-from inspo_bench.tasks.base import StepOutcome
 from inspo_bench.tasks.libero_spatial import cameras
 from inspo_bench.tasks.libero_spatial.libero import TaskInfo, spatial_tasks
 from inspo_bench.tasks.libero_spatial.scenes import sweep_path

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from inspo_bench.spec import derive_seed
+from inspo_bench.core.scene import derive_seed
 from inspo_bench.tasks.pusht.expert import PushTExpert, run_expert
 from inspo_bench.tasks.pusht.scenes import MAX_STEPS, random_start
 from inspo_bench.tasks.pusht.sim import PushTSim

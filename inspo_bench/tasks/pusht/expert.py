@@ -18,7 +18,7 @@ import numpy as np
 import shapely.geometry as sg
 import torch
 
-from inspo_bench.constraints import KeepOut, total_violation
+from inspo_bench.core.constraints import KeepOut, total_violation
 from inspo_bench.tasks.pusht import geometry
 from inspo_bench.tasks.pusht.sim import PushTSim
 

@@ -10,8 +10,8 @@ import numpy as np
 import shapely.geometry as sg
 import torch
 
-from inspo_bench.constraints import Circle, KeepOut, Rect, Region, total_violation
-from inspo_bench.spec import Scene, derive_seed
+from inspo_bench.core.constraints import Circle, KeepOut, Rect, Region, total_violation
+from inspo_bench.core.scene import Scene, derive_seed
 from inspo_bench.tasks.pusht import geometry
 from inspo_bench.tasks.pusht.expert import PushTExpert, run_expert
 from inspo_bench.tasks.pusht.sim import PushTSim

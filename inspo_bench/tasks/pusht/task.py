@@ -7,11 +7,11 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from inspo_bench.constraints import KeepOut, total_violation
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature, Observation
-from inspo_bench.spec import Scene
-from inspo_bench.tasks.base import StepOutcome
+from inspo_bench.core.constraints import KeepOut, total_violation
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature, Observation
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.task import StepOutcome
 from inspo_bench.tasks.pusht import geometry, view
 from inspo_bench.tasks.pusht.rollout import AgentRollout
 from inspo_bench.tasks.pusht.sim import KP, KV, PushTSim

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 from PIL import Image, ImageDraw
 
-from inspo_bench.constraints import Circle, KeepOut, Rect
+from inspo_bench.core.constraints import Circle, KeepOut, Rect
 from inspo_bench.tasks.pusht.sim import PushTSim
 
 TABLE_PX = 512.0

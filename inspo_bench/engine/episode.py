@@ -12,13 +12,14 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from inspo_bench.device import CPU_DEVICE
-from inspo_bench.features import Observation, stack_history
-from inspo_bench.policies.base import GenerativePolicy
-from inspo_bench.spec import Scene, SuiteSpec
-from inspo_bench.steer.base import Plan, PlanContext, Steerer
+from inspo_bench.core.device import CPU_DEVICE
+from inspo_bench.core.features import Observation, stack_history
+from inspo_bench.core.policy import GenerativePolicy
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import SuiteSpec
+from inspo_bench.core.steerer import Plan, PlanContext, Steerer
+from inspo_bench.core.task import Evading, HoldsAfter, StepOutcome, Task
 from inspo_bench.steer.cost import NonFiniteActions
-from inspo_bench.tasks.base import Evading, HoldsAfter, StepOutcome, Task
 
 
 class EpisodeObserver(Protocol):

@@ -24,17 +24,20 @@ from PIL import Image, UnidentifiedImageError
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from inspo_bench import db, registry
-from inspo_bench.episode import EpisodeResult
-from inspo_bench.errors import UserError
-from inspo_bench.home import results_dir
-from inspo_bench.identity import stored_upgrade
-from inspo_bench.provenance import git_rev, host
-from inspo_bench.scenestore import suite_scenes
-from inspo_bench.spec import Scene, load_suite
-from inspo_bench.steer.base import Plan, PlanContext
-from inspo_bench.tasks.base import StepOutcome
-from inspo_bench.worker import Recipe, Worker, episode_threads, make_steerer
+from inspo_bench.core import registry
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.home import results_dir
+from inspo_bench.core.provenance import git_rev, host
+from inspo_bench.core.registry import make_steerer
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import load_suite
+from inspo_bench.core.steerer import Plan, PlanContext
+from inspo_bench.core.task import StepOutcome
+from inspo_bench.engine.episode import EpisodeResult
+from inspo_bench.engine.worker import Recipe, Worker, episode_threads
+from inspo_bench.store import db
+from inspo_bench.store.identity import stored_upgrade
+from inspo_bench.store.scenestore import suite_scenes
 
 VIEW_VERSION = 1  # bump when a task's debug view changes, so cached frames are drawn again
 

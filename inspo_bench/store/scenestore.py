@@ -8,11 +8,12 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from inspo_bench import registry
-from inspo_bench.errors import UserError
-from inspo_bench.home import results_dir
-from inspo_bench.parallel import imap_unordered
-from inspo_bench.spec import Scene, SuiteSpec, read_scenes, scenes_json
+from inspo_bench.core import registry
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.home import results_dir
+from inspo_bench.core.parallel import imap_unordered
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import SuiteSpec, read_scenes, scenes_json
 
 GENERATOR_VERSION = 1  # bump when the cache's layout changes; a task's own generator has its scene_version
 

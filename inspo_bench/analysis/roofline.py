@@ -18,7 +18,7 @@ import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils.flop_counter import flop_registry
 
-from inspo_bench.device import CPU_DEVICE, synchronize
+from inspo_bench.core.device import CPU_DEVICE, synchronize
 
 GEMM_SIDE = 1024  # a product large enough to run at the BLAS library's full rate on these machines
 GEMM_REPS = 5

@@ -8,7 +8,7 @@ from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from typing import Any
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 
 def imap_unordered(fn: Callable[[Any], Any], items: Iterable[Any], workers: int,

@@ -9,9 +9,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import torch
 
-from inspo_bench.constraints import Constraint
-from inspo_bench.features import Feature, Observation
-from inspo_bench.spec import Scene
+from inspo_bench.core.constraints import Constraint
+from inspo_bench.core.features import Feature, Observation
+from inspo_bench.core.scene import Scene
 
 
 @dataclass(frozen=True)
@@ -130,8 +130,8 @@ class TaskPackage:
                            task_version=task_version, render_version=render_version)
 
     def load(self, what: str) -> Any:
-        from inspo_bench.errors import UserError
-        from inspo_bench.registry import load_object
+        from inspo_bench.core.errors import UserError
+        from inspo_bench.core.plugins import load_object
 
         path = getattr(self, what)
         if not path:

@@ -7,11 +7,11 @@ does not hold, so researchers plug in their own task, steerer or policy without 
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.plugins import load_object
 
 TASK_PACKAGES = {"pusht": "inspo_bench.tasks.pusht:PACKAGE", "can": "inspo_bench.tasks.can:PACKAGE",
                  "lift": "inspo_bench.tasks.lift:PACKAGE", "libero_spatial": "inspo_bench.tasks.libero_spatial:PACKAGE"}
@@ -30,11 +30,6 @@ POLICY_KINDS = {"drifting": "inspo_bench.policies.drifting:DriftingPolicy",
                 "flow": "inspo_bench.policies.flow:FlowPolicy"}
 
 
-def load_object(path: str) -> Any:
-    module, _, attr = path.partition(":")
-    return getattr(importlib.import_module(module), attr)
-
-
 def _lookup(table: dict[str, str], kind: str, name: str) -> Any:
     """A registered name, or `module:attr` for one that is not registered."""
     if name in table:
@@ -50,7 +45,7 @@ def _lookup(table: dict[str, str], kind: str, name: str) -> Any:
 
 def task_package(name: str) -> Any:
     """A task's package: registered, or `module:attr` naming a TaskPackage or a Task class."""
-    from inspo_bench.tasks.base import TaskPackage
+    from inspo_bench.core.task import TaskPackage
 
     found = _lookup(TASK_PACKAGES, "task", name)
     if isinstance(found, TaskPackage):
@@ -72,3 +67,20 @@ def policy_factory(name: str) -> Callable[..., Any]:
 def policy_kind(name: str) -> Any:
     """A policy kind's class (it owns its config, loss, sampler and loader)."""
     return _lookup(POLICY_KINDS, "policy kind", name)
+
+
+def default_policy(steerer: Any, suite: Any) -> str:
+    """The policy a steerer runs when no --policy is given: its default, or the first of its alternatives that
+    the suite ships where it ships no default (guided steers a flow policy on a suite without diffusion)."""
+    names = (steerer.default_policy, *getattr(steerer, "alternative_policies", ()))
+    return next((name for name in names if name in suite.policies), steerer.default_policy)
+
+
+def make_steerer(name: str, suite: Any, params: dict[str, Any]) -> Any:
+    """The steerer with the suite's defaults for it, overridden by `params`."""
+    steerer_cls = steerer_class(name)
+    defaults = suite.steerer_defaults.get(getattr(steerer_cls, "name", name), {})
+    try:
+        return steerer_cls(**{**defaults, **params})
+    except TypeError as exc:  # a steerer without a config (module:Class) rejecting a keyword
+        raise UserError(f"steerer '{name}' does not take those parameters ({exc})") from None

@@ -19,8 +19,8 @@ from collections.abc import Callable
 from functools import cache
 from typing import Any
 
-from inspo_bench import registry, spec
-from inspo_bench.errors import UserError
+from inspo_bench.core import registry, spec
+from inspo_bench.core.errors import UserError
 
 Upgrade = Callable[[dict[str, Any]], dict[str, Any] | None]
 
@@ -82,3 +82,11 @@ def _semantic_today(name: str) -> dict[str, Any] | None:
 def plays_as_today(config: dict[str, Any]) -> bool:
     """Whether a stored run's episodes are today's: its task's version and its suite's file unchanged."""
     return on_current_task(config) and on_current_suite(config)
+
+
+FAST_SUFFIX = " --fast"  # a table or bench row of a method on the fast U-Net
+
+
+def variant_label(config: dict[str, Any]) -> str:
+    """What a run's configuration adds to its method's label: " --fast", " --device cuda", both or nothing."""
+    return (FAST_SUFFIX if config.get("fast") else "") + (f" --device {config['device']}" if "device" in config else "")

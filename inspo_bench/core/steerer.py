@@ -10,10 +10,10 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from inspo_bench.constraints import Constraint
-from inspo_bench.device import CPU_DEVICE
-from inspo_bench.features import ObsHistory
-from inspo_bench.policies.base import GenerativePolicy
+from inspo_bench.core.constraints import Constraint
+from inspo_bench.core.device import CPU_DEVICE
+from inspo_bench.core.features import ObsHistory
+from inspo_bench.core.policy import GenerativePolicy
 
 
 @dataclass

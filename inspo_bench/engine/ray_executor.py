@@ -18,9 +18,9 @@ from typing import Any
 
 import torch
 
-from inspo_bench.episode import EpisodeResult
-from inspo_bench.errors import UserError
-from inspo_bench.spec import Scene
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.scene import Scene
+from inspo_bench.engine.episode import EpisodeResult
 
 MAX_RETRIES = 3
 
@@ -29,7 +29,7 @@ class EpisodeActor:
     """A Ray actor: built once (as a local worker process is), then plays scenes."""
 
     def __init__(self, recipe: Any, threads: int) -> None:
-        from inspo_bench.worker import Worker
+        from inspo_bench.engine.worker import Worker
 
         torch.set_num_threads(threads)
         self.worker = Worker(recipe)

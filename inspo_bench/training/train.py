@@ -21,19 +21,20 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench import registry
-from inspo_bench.device import CPU, CPU_DEVICE, resolve_device
-from inspo_bench.errors import UserError
-from inspo_bench.features import describe
-from inspo_bench.frames import demo_frames, rendered_rows, stores_observations
-from inspo_bench.policies.base import PolicySpec
+from inspo_bench.core import registry
+from inspo_bench.core.device import CPU, CPU_DEVICE, resolve_device
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import describe
+from inspo_bench.core.policy import PolicySpec
+from inspo_bench.core.scene import Scene, derive_seed
+from inspo_bench.core.spec import SUITES_DIR, SuiteSpec, load_suite
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
-from inspo_bench.policies.data import Windows, load_windows
 from inspo_bench.policies.language import vocabulary
 from inspo_bench.policies.neighbours import neighbour_windows
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.vision import EncoderConfig
-from inspo_bench.spec import SUITES_DIR, Scene, SuiteSpec, derive_seed, load_suite
+from inspo_bench.training.data import Windows, load_windows
+from inspo_bench.training.frames import demo_frames, rendered_rows, stores_observations
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 
@@ -106,7 +107,7 @@ def heldout_scenes(task: str, n: int) -> list[Scene]:
 
 def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene], device: torch.device = CPU_DEVICE) -> float:
     """Mean task score of the unsteered policy (on `device`) over obstacle-free scenes."""
-    from inspo_bench.episode import play_episode
+    from inspo_bench.engine.episode import play_episode
     from inspo_bench.steer.none import NoSteerer
 
     suite = load_suite(suite_name)

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from inspo_bench.demos import episode_bounds
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
+from inspo_bench.store.demos import episode_bounds
 
 
 @dataclass

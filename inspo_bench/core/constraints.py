@@ -13,7 +13,7 @@ from typing import Any, Protocol
 
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 
 class Constraint(Protocol):

@@ -14,13 +14,15 @@ from typing import Any
 
 import torch
 
-from inspo_bench import registry
-from inspo_bench.device import CPU, place_policy, resolve_device
-from inspo_bench.episode import EpisodeObserver, EpisodeResult, play_episode
-from inspo_bench.errors import UserError
-from inspo_bench.identity import task_version_entry
-from inspo_bench.policies.base import GenerativePolicy, check_compatible
-from inspo_bench.spec import Scene, SuiteSpec, load_suite
+from inspo_bench.core import registry
+from inspo_bench.core.device import CPU, place_policy, resolve_device
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.policy import GenerativePolicy, check_compatible
+from inspo_bench.core.registry import default_policy, make_steerer
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import SuiteSpec, load_suite
+from inspo_bench.engine.episode import EpisodeObserver, EpisodeResult, play_episode
+from inspo_bench.store.identity import task_version_entry
 
 # Every episode runs with one torch thread, whatever --workers is: floating-point reductions depend on the
 # thread count, and Push-T's contact dynamics amplify 1e-7 differences into different episodes.
@@ -51,23 +53,6 @@ class Recipe:
     nfe: int | None = None  # multi-step policies: sampler steps
     fast: bool = False  # compiled U-Net (policies/fast.py) and INSPO graphs (steer/passes.py): other rounding
     device: str = CPU  # where policy, rollout model, cost and steerer compute (device.py); the simulator: CPU
-
-
-def default_policy(steerer: Any, suite: SuiteSpec) -> str:
-    """The policy a steerer runs when no --policy is given: its default, or the first of its alternatives that
-    the suite ships where it ships no default (guided steers a flow policy on a suite without diffusion)."""
-    names = (steerer.default_policy, *getattr(steerer, "alternative_policies", ()))
-    return next((name for name in names if name in suite.policies), steerer.default_policy)
-
-
-def make_steerer(name: str, suite: SuiteSpec, params: dict[str, Any]) -> Any:
-    """The steerer with the suite's defaults for it, overridden by `params`."""
-    steerer_cls = registry.steerer_class(name)
-    defaults = suite.steerer_defaults.get(getattr(steerer_cls, "name", name), {})
-    try:
-        return steerer_cls(**{**defaults, **params})
-    except TypeError as exc:  # a steerer without a config (module:Class) rejecting a keyword
-        raise UserError(f"steerer '{name}' does not take those parameters ({exc})") from None
 
 
 def make_policy(name: str, suite: SuiteSpec, nfe: int | None) -> GenerativePolicy:
@@ -158,14 +143,6 @@ def fast_identity(steerer: Any) -> bool | int:
     `fast_version` where its own compiled code changed what it plans (so older --fast runs are not resumed)."""
     version = getattr(steerer, "fast_version", 1)
     return True if version == 1 else version
-
-
-FAST_SUFFIX = " --fast"  # a table or bench row of a method on the fast U-Net
-
-
-def variant_label(config: dict[str, Any]) -> str:
-    """What a run's configuration adds to its method's label: " --fast", " --device cuda", both or nothing."""
-    return (FAST_SUFFIX if config.get("fast") else "") + (f" --device {config['device']}" if "device" in config else "")
 
 
 _WORKER: Worker | None = None

@@ -13,9 +13,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench.features import check_observation, stack_history
-from inspo_bench.policies.base import GenerativePolicy
-from inspo_bench.spec import Scene, SuiteSpec
+from inspo_bench.core.features import check_observation, stack_history
+from inspo_bench.core.policy import GenerativePolicy
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import SuiteSpec
 from inspo_bench.steer.inspo import InspoConfig
 
 
@@ -95,7 +96,7 @@ FAR_NOISE_RADII: float = InspoConfig.max_radius  # how far out INSPO lets a part
 def check_policy(policy: GenerativePolicy, suite: SuiteSpec, scene: Scene, batch: int = 3) -> None:
     """Spec against the suite, shapes and finiteness, determinism in the noise, and (for a policy that can
     save itself) a checkpoint round trip that reproduces its samples."""
-    from inspo_bench.policies.base import check_compatible
+    from inspo_bench.core.policy import check_compatible
 
     task = suite.make_task()
     hz = suite.horizons

@@ -9,7 +9,7 @@ from typing import Any
 
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 CPU = "cpu"
 CPU_DEVICE = torch.device(CPU)
@@ -51,3 +51,6 @@ def place_policy(policy: Any, device: torch.device) -> Any:
     if move is None:
         raise UserError(f"--device {device}: policy '{getattr(policy, 'name', policy)}' has no .to(device)")
     return move(device)
+
+
+COMPILE_OPTIONS = {"cpp_wrapper": True}  # torch.compile options of every --fast graph (policy and INSPO)

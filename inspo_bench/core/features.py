@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 KINDS = ("state", "image", "language")
 DTYPES = {"state": "float32", "image": "uint8", "language": "str"}

@@ -25,24 +25,19 @@ from typing import Any
 
 import torch
 
-from inspo_bench.device import CPU, CPU_DEVICE, device_name, resolve_device, synchronize
-from inspo_bench.episode import play_episode
-from inspo_bench.errors import UserError
-from inspo_bench.parallel import imap_unordered
-from inspo_bench.roofline import count_flops, gemm_peak_gflops
-from inspo_bench.scenestore import suite_scenes
-from inspo_bench.spec import Scene, SuiteSpec, load_suite
-from inspo_bench.steer.base import Plan, PlanContext
+from inspo_bench.analysis.roofline import count_flops, gemm_peak_gflops
+from inspo_bench.core.device import CPU, CPU_DEVICE, device_name, resolve_device, synchronize
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.parallel import imap_unordered
+from inspo_bench.core.registry import default_policy
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import SuiteSpec, load_suite
+from inspo_bench.core.steerer import Plan, PlanContext
+from inspo_bench.engine.episode import play_episode
+from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker
 from inspo_bench.steer.inspo import InspoSteerer
-from inspo_bench.worker import (
-    EPISODE_THREADS,
-    FAST_SUFFIX,
-    Recipe,
-    Worker,
-    default_policy,
-    init_worker,
-    play_in_worker,
-)
+from inspo_bench.store.identity import FAST_SUFFIX
+from inspo_bench.store.scenestore import suite_scenes
 
 
 @dataclass(frozen=True)
@@ -57,7 +52,7 @@ class Method:
         return dataclasses.replace(self.run, suite_path=suite_path, fast=fast, device=device)
 
     def policy(self, suite: SuiteSpec) -> str:
-        from inspo_bench import registry
+        from inspo_bench.core import registry
 
         return self.run.policy or default_policy(registry.steerer_class(self.run.steerer), suite)
 
@@ -333,7 +328,7 @@ class EncodeOnce:
 
 def state_twin(suite: SuiteSpec) -> SuiteSpec | None:
     """The state suite an image suite's paper table pairs it with (`pusht_image` -> `pusht`), if any."""
-    from inspo_bench.report.tables import paper_table
+    from inspo_bench.core.spec import paper_table
 
     twin = paper_table(suite.name)
     if suite.obs == "state" or twin == suite.name:
@@ -562,7 +557,7 @@ def stage_count(config: BenchConfig) -> int:
 
 
 def machine(threads: int, device: torch.device = CPU_DEVICE) -> dict[str, Any]:
-    from inspo_bench import provenance
+    from inspo_bench.core import provenance
 
     return {"host": provenance.host(), "cpu": provenance.cpu_model(), "torch_threads": threads,
             "device": device_name(device), "versions": provenance.versions(),

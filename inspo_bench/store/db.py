@@ -36,8 +36,8 @@ from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError, ProgrammingError, SQLAlchemyError
 from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column
 
-from inspo_bench.errors import UserError
-from inspo_bench.spec import config_hash as hash_config
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.spec import config_hash as hash_config
 
 SQLITE_TIMEOUT_S = 15.0  # how long a writer waits for a lock before giving up with one line
 
@@ -120,7 +120,7 @@ def resolve_url(url: str | None) -> str:
 
 
 def default_url() -> str:
-    from inspo_bench.home import results_dir
+    from inspo_bench.core.home import results_dir
 
     return f"sqlite:///{results_dir() / 'inspo.db'}"
 

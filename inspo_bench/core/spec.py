@@ -14,42 +14,13 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from inspo_bench.constraints import Region, region_from_dict
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.scene import Scene
 
 if TYPE_CHECKING:
-    from inspo_bench.tasks.base import Task, TaskPackage
+    from inspo_bench.core.task import Task, TaskPackage
 
-SUITES_DIR = Path(__file__).resolve().parent.parent / "suites"
-
-
-def derive_seed(*parts: int | str) -> int:
-    """A stable 32-bit seed from any tuple of ints and strings (independent of numpy versions)."""
-    digest = hashlib.sha256(json.dumps(parts).encode()).digest()
-    return int.from_bytes(digest[:4], "little")
-
-
-@dataclass(frozen=True)
-class Scene:
-    """One evaluation episode's world: start state, obstacle regions and the episode's noise seed."""
-
-    index: int
-    seed: int
-    init_state: tuple[float, ...]
-    regions: tuple[Region, ...]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "seed": self.seed, "init_state": list(self.init_state),
-                "regions": [r.to_dict() for r in self.regions]}
-
-    @staticmethod
-    def from_dict(data: dict[str, Any]) -> Scene:
-        try:
-            return Scene(int(data["index"]), int(data["seed"]),
-                         tuple(float(v) for v in data["init_state"]),
-                         tuple(region_from_dict(r) for r in data["regions"]))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise UserError(f"bad scene entry: {exc!r}") from None
+SUITES_DIR = Path(__file__).resolve().parent.parent.parent / "suites"
 
 
 @dataclass(frozen=True)
@@ -97,7 +68,7 @@ class SuiteSpec:
         return semantic
 
     def package(self) -> TaskPackage:
-        from inspo_bench import registry
+        from inspo_bench.core import registry
 
         return registry.task_package(self.task)
 
@@ -150,7 +121,7 @@ def validate_table(table: dict[str, Any], schema: dict[str, tuple[Any, bool]], w
 
 
 def _steerer_defaults(table: dict[str, Any], where: str) -> dict[str, dict[str, Any]]:
-    from inspo_bench import registry
+    from inspo_bench.core import registry
 
     if not all(isinstance(v, dict) for v in table.values()):
         raise UserError(f"{where}: 'steerers' must hold one table per steerer (steerers.inspo, ...)")
@@ -165,6 +136,32 @@ def _policies(table: dict[str, Any], where: str) -> dict[str, str]:
     if not all(isinstance(v, str) for v in table.values()):
         raise UserError(f"{where}: 'policies' must map policy names to checkpoint file names")
     return dict(table)
+
+
+# A paper table's two column groups: the twin suite's name suffix, the base suite's label and the twin's
+# (`pusht` | `pusht_image`: State | Image; `libero_spatial` | `libero_spatial_rendered`: Not Rendered | Rendered).
+COLUMN_GROUPS = (("image", "State", "Image"), ("rendered", "Not Rendered", "Rendered"))
+
+
+def table_suites(suite: str) -> list[str]:
+    """The suites one paper table covers: `pusht` is the State columns and `pusht_image` the Image ones."""
+    return [suite, *(f"{suite}_{suffix}" for suffix, _, _ in COLUMN_GROUPS)]
+
+
+def paper_table(suite: str) -> str:
+    """The paper table a suite's rows belong to: its name without a column-group suffix (`pusht_image` -> `pusht`)."""
+    for suffix, _, _ in COLUMN_GROUPS:
+        if suite.endswith(f"_{suffix}"):
+            return suite[: -len(suffix) - 1]
+    return suite
+
+
+def column_groups(table: str, suites: set[str]) -> list[tuple[str, str]]:
+    """(suite, label) of the paper table's two column groups, in the paper's order; [] unless both have rows."""
+    for suffix, base, twin in COLUMN_GROUPS:
+        if table in suites and f"{table}_{suffix}" in suites:
+            return [(table, base), (f"{table}_{suffix}", twin)]
+    return []
 
 
 def list_suites() -> list[Path]:

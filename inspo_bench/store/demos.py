@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from inspo_bench.errors import UserError
-from inspo_bench.parallel import imap_unordered
-from inspo_bench.registry import task_package
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.parallel import imap_unordered
+from inspo_bench.core.registry import task_package
 
 
 def episode_bounds(ends: np.ndarray) -> np.ndarray:

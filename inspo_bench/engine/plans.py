@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from inspo_bench.errors import UserError
+from inspo_bench.core.errors import UserError
 
 KEY_TYPES: dict[str, tuple[type, ...]] = {
     "suite": (str,), "steerer": (str,), "policy": (str,), "n_scenes": (int,), "scene_seed": (int,),

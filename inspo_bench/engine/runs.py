@@ -17,15 +17,17 @@ import torch
 from sqlalchemy.engine import Engine
 from sqlalchemy.exc import SQLAlchemyError
 
-from inspo_bench import db, provenance
-from inspo_bench.device import CPU
-from inspo_bench.episode import EpisodeResult
-from inspo_bench.errors import UserError
-from inspo_bench.identity import stored_upgrade
-from inspo_bench.parallel import imap_unordered
-from inspo_bench.scenestore import suite_scenes
-from inspo_bench.spec import Scene, config_hash, load_suite
-from inspo_bench.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker, run_config
+from inspo_bench.core import provenance
+from inspo_bench.core.device import CPU
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.parallel import imap_unordered
+from inspo_bench.core.scene import Scene
+from inspo_bench.core.spec import config_hash, load_suite
+from inspo_bench.engine.episode import EpisodeResult
+from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker, run_config
+from inspo_bench.store import db
+from inspo_bench.store.identity import stored_upgrade
+from inspo_bench.store.scenestore import suite_scenes
 
 EXECUTORS = ("local", "ray")
 
@@ -205,7 +207,7 @@ def _run_fields(worker: Worker, config: dict[str, Any], scene_seed: int | None) 
 def _results(worker: Worker, recipe: Recipe, todo: list[Scene], workers: int, executor: str,
              ray_address: str | None) -> Iterator[EpisodeResult]:
     if executor == "ray":
-        from inspo_bench.ray_executor import play_on_ray
+        from inspo_bench.engine.ray_executor import play_on_ray
 
         return play_on_ray(recipe, todo, workers, ray_address, EPISODE_THREADS)
     if workers == 1:

@@ -8,8 +8,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import torch
 
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature, ObsHistory, describe
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature, ObsHistory, describe
 
 
 @dataclass(frozen=True)

@@ -23,12 +23,12 @@ from typing import Any
 import numpy as np
 from numpy.lib.format import open_memmap
 
-from inspo_bench.demos import episode_bounds
-from inspo_bench.errors import UserError
-from inspo_bench.features import Feature, describe
-from inspo_bench.home import results_dir
-from inspo_bench.parallel import imap_unordered
-from inspo_bench.spec import SuiteSpec, load_suite
+from inspo_bench.core.errors import UserError
+from inspo_bench.core.features import Feature, describe
+from inspo_bench.core.home import results_dir
+from inspo_bench.core.parallel import imap_unordered
+from inspo_bench.core.spec import SuiteSpec, load_suite
+from inspo_bench.store.demos import episode_bounds
 
 MAX_BYTES = 2 * 1024**3  # a cache larger than this is refused: shrink the dataset or the images
 CHUNK = 500  # states per rendering job

@@ -1,0 +1,1 @@
+"""Looking into runs and planners: latency bench, roofline, replay, conformance checks."""

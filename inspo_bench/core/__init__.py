@@ -1,0 +1,1 @@
+"""Types, protocols and helpers every layer uses."""

@@ -1,0 +1,1 @@
+"""What plays runs: recipe, worker, episode loop, runs, executors, plans."""

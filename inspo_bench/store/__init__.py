@@ -1,0 +1,1 @@
+"""What is stored: the results database, run identity, scene caches, demonstration files."""

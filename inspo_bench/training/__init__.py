@@ -1,0 +1,1 @@
+"""Making policies: demonstration datasets, frame rendering, the train loop."""
