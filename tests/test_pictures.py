@@ -19,6 +19,7 @@ from PIL import Image
 
 from inspo_bench.analysis import replay as replay_module
 from inspo_bench.cli import main
+from inspo_bench.core.errors import UserError
 
 SMOKE_RUNS = (("--steerer", "none"), ("--steerer", "inspo", "--np", "4", "--kmax", "3"))
 
@@ -164,3 +165,28 @@ def test_an_inline_report_is_one_file_with_its_video_inside(cli, smoke_db: Path,
     page = (isolated / "one.html").read_text()
     assert page.count("<video controls preload='metadata' src='data:video/mp4;base64,") == 1
     assert not (isolated / "videos").exists() and not (isolated / "report_files").exists()
+
+
+def test_a_replay_rebuilds_the_fast_path_and_device_the_run_planned_with(cli, isolated: Path) -> None:
+    """A --fast (or --device) run is replayed as it ran: the rebuilt recipe carries both, and a device this
+    machine lacks is refused with the run named."""
+    import sqlite3
+
+    from sqlalchemy import create_engine
+
+    from inspo_bench.analysis import replay
+
+    assert cli("run", "--suite", "smoke", "--steerer", "inspo", "--np", "2", "--kmax", "2", "--n-scenes", "1")[0] == 0
+    engine = create_engine(f"sqlite:///{isolated / 'test.db'}")
+    run, _ = replay.load_run(engine, 1)
+    assert not replay.recipe_of(run).fast and replay.recipe_of(run).device == "cpu"
+    with sqlite3.connect(isolated / "test.db") as conn:
+        conn.execute("update runs set config = json_set(config, '$.fast', json('true'), '$.device', 'cuda')")
+    run, _ = replay.load_run(engine, 1)
+    recipe = replay.recipe_of(run)
+    assert recipe.fast is True and recipe.device == "cuda" and recipe.params["np"] == 2
+    import torch
+
+    if not torch.cuda.is_available():
+        with pytest.raises(UserError, match=r"run 1 .*--fast --device cuda.* cannot be replayed as it ran"):
+            replay._worker_for(run)

@@ -10,7 +10,6 @@ renders nothing.
 
 from __future__ import annotations
 
-import inspect
 import json
 import os
 from collections.abc import Callable
@@ -24,7 +23,6 @@ from PIL import Image, UnidentifiedImageError
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from inspo_bench.core import registry
 from inspo_bench.core.errors import UserError
 from inspo_bench.core.home import results_dir
 from inspo_bench.core.provenance import git_rev, host
@@ -36,7 +34,7 @@ from inspo_bench.core.task import StepOutcome
 from inspo_bench.engine.episode import EpisodeResult
 from inspo_bench.engine.worker import Recipe, Worker, episode_threads
 from inspo_bench.store import db
-from inspo_bench.store.identity import stored_upgrade
+from inspo_bench.store.identity import stored_upgrade, variant_label
 from inspo_bench.store.scenestore import suite_scenes
 
 VIEW_VERSION = 1  # bump when a task's debug view changes, so cached frames are drawn again
@@ -137,16 +135,18 @@ def recipe_of(run: db.Run) -> Recipe:
     upgraded = _upgraded(run)
     if upgraded is None:
         raise UserError(f"run {run.id} was made by another version of steerer '{run.steerer}': it cannot be replayed")
-    takes_nfe = "nfe" in inspect.signature(registry.policy_factory(run.policy)).parameters
-    return Recipe(run.suite, run.steerer, upgraded["params"], run.policy, run.nominal,
-                  run.nfe if takes_nfe else None)
+    return Recipe.of_run(run, upgraded["params"])
 
 
 def _worker_for(run: db.Run) -> Worker:
+    recipe = recipe_of(run)
     try:
-        worker = Worker(recipe_of(run))
+        worker = Worker(recipe)
     except FileNotFoundError as exc:
         raise UserError(f"run {run.id}: its policy '{run.policy}' cannot be loaded ({exc})") from None
+    except UserError as exc:  # e.g. a --device cuda run on a machine without one: it would not plan as it did
+        raise UserError(f"run {run.id} (planned with{variant_label(run.config) or ' the eager path on the CPU'}) "
+                        f"cannot be replayed as it ran: {exc}") from None
     if run.checkpoint_sha256 and worker.policy.digest != run.checkpoint_sha256:
         raise UserError(f"run {run.id} used checkpoint {run.checkpoint_sha256[:12]}..., the policy '{run.policy}' "
                         f"here is {str(worker.policy.digest)[:12]}...: that checkpoint is missing, no replay")

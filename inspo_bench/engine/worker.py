@@ -54,11 +54,20 @@ class Recipe:
     fast: bool = False  # compiled U-Net (policies/fast.py) and INSPO graphs (steer/passes.py): other rounding
     device: str = CPU  # where policy, rollout model, cost and steerer compute (device.py); the simulator: CPU
 
+    @classmethod
+    def of_run(cls, run: Any, params: dict[str, Any]) -> Recipe:
+        """The recipe that made a stored run (a `runs` row; `params` in today's form): its suite, steerer,
+        policy, nominal flag, sampler steps, and the fast path and device its config records, so that a
+        replay plans as the run did."""
+        nfe = run.nfe if takes_nfe(run.policy) else None
+        return cls(run.suite, run.steerer, params, run.policy, run.nominal, nfe, bool(run.config.get("fast")),
+                   run.config.get("device", CPU))
+
 
 def make_policy(name: str, suite: SuiteSpec, nfe: int | None) -> GenerativePolicy:
     """The named policy for the suite; `nfe` only for a factory that takes it."""
     factory = registry.policy_factory(name)
-    if nfe is not None and "nfe" not in _parameters(factory):
+    if nfe is not None and not takes_nfe(name):
         raise UserError(f"policy '{name}' takes no --nfe (it is a one-step policy)")
     try:
         policy = factory(suite) if nfe is None else factory(suite, nfe=nfe)
@@ -69,11 +78,12 @@ def make_policy(name: str, suite: SuiteSpec, nfe: int | None) -> GenerativePolic
     return policy
 
 
-def _parameters(factory: Any) -> Any:
+def takes_nfe(policy: str) -> bool:
+    """Whether the named policy's factory takes sampler steps (a multi-step policy)."""
     try:
-        return inspect.signature(factory).parameters
+        return "nfe" in inspect.signature(registry.policy_factory(policy)).parameters
     except (TypeError, ValueError):  # a builtin without a signature
-        return {}
+        return False
 
 
 class Worker:
