@@ -94,3 +94,12 @@ def test_no_import_cycle() -> None:
     for module in sorted(graph):
         if module not in state and (cycle := visit(module)):
             raise AssertionError("import cycle: " + " -> ".join(cycle))
+
+
+def test_optional_members_are_asked_by_protocol_not_probed() -> None:
+    """Capabilities are declared (core/task.py's small protocols, core/steerer.py's traits) and asked with
+    isinstance; attribute probes stay few, outside the plug-in loader and the conformance checks."""
+    probes = [f"{m}:{n.lineno}" for m, path in MODULES.items() if not m.endswith(("plugins", "conformance"))
+              for n in ast.walk(ast.parse(path.read_text()))
+              if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in ("hasattr", "getattr")]
+    assert len(probes) <= 15, probes

@@ -405,9 +405,10 @@ class BenchConfig:
     methods: tuple[str, ...] = ()  # the compared methods' keys (empty: all); INSPO is always timed
 
     def validate(self) -> None:
+        counts = dataclasses.asdict(self)
         for name in ("scenes", "steps", "reps", "threads", "np", "throughput_scenes"):
-            if getattr(self, name) < 1:
-                raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {getattr(self, name)}")
+            if counts[name] < 1:
+                raise UserError(f"--{name.replace('_', '-')} must be at least 1, got {counts[name]}")
         if self.warmup < 0:
             raise UserError(f"--warmup must not be negative, got {self.warmup}")
         if min(self.np_sweep, default=2) < 2 or self.np < 2:

@@ -17,6 +17,7 @@ from inspo_bench.core.features import check_observation, stack_history
 from inspo_bench.core.policy import GenerativePolicy
 from inspo_bench.core.scene import Scene
 from inspo_bench.core.spec import SuiteSpec
+from inspo_bench.core.task import Holding
 from inspo_bench.steer.inspo import InspoConfig
 
 
@@ -78,7 +79,7 @@ def check_task(suite: SuiteSpec, scene: Scene, steps: int | None = None, seed: i
 
 def _check_optional_parts(task: Any, steps: int, predicted: torch.Size) -> None:
     """A holding chunk inside the action bounds; waypoint features like the rollout's (any S per step)."""
-    if hasattr(task, "holding_chunk"):
+    if isinstance(task, Holding):
         hold = np.asarray(task.holding_chunk(steps))
         _require(hold.shape == (steps, task.action_dim) and bool(np.isfinite(hold).all())
                  and hold.min() >= task.action_low and hold.max() <= task.action_high,

@@ -30,7 +30,7 @@ from inspo_bench.core.registry import make_steerer
 from inspo_bench.core.scene import Scene
 from inspo_bench.core.spec import load_suite
 from inspo_bench.core.steerer import Plan, PlanContext
-from inspo_bench.core.task import StepOutcome
+from inspo_bench.core.task import Pictured, StepOutcome
 from inspo_bench.engine.episode import EpisodeResult
 from inspo_bench.engine.worker import Recipe, Worker, episode_threads
 from inspo_bench.store import db
@@ -188,7 +188,7 @@ def replay(engine: Any, run_id: int, scene_index: int, size: int, every: int | N
         if frames is not None:
             return Replay(outcome, frames)
     worker = _worker_for(run)
-    if not hasattr(worker.task, "debug_frame"):
+    if not isinstance(worker.task, Pictured):
         raise UserError(f"task '{worker.suite.task}' has no debug view (Task.debug_frame): it cannot be pictured")
     scene = scene_of(worker, run, scene_index)
     if scene.seed != episode.seed:

@@ -13,6 +13,7 @@ import typer
 from inspo_bench.cli.app import DbOption, app, print_table
 from inspo_bench.core import registry
 from inspo_bench.core.errors import UserError
+from inspo_bench.core.steerer import traits
 
 LIST_FORMATS = ("rich", "json", "csv")
 RUN_COLUMNS = ("id", "suite", "steerer", "params", "policy", "nominal", "scene_seed", "nfe", "finished", "planned",
@@ -67,15 +68,17 @@ def steerers() -> None:
         steerer = registry.steerer_class(name)
         params = [f"--{f.name.replace('_', '-')} {f.default}" for f in _fields(steerer)]
         aliases = [a for a, target in registry.STEERER_ALIASES.items() if target == name]
-        body.append([name + (f" ({', '.join(aliases)})" if aliases else ""), getattr(steerer, "label", name),
-                     getattr(steerer, "default_policy", "drifting"), " ".join(params) or "--"])
+        found = traits(steerer, name)
+        body.append([name + (f" ({', '.join(aliases)})" if aliases else ""), found.label, found.default_policy,
+                     " ".join(params) or "--"])
     print_table("Steerers (or module:Class)", ["name", "method", "default policy", "parameters (defaults)"], body)
 
 
 def _fields(steerer: Any) -> list[Any]:
     from inspo_bench.steer.config import declared
 
-    return declared(steerer.Config) if hasattr(steerer, "Config") else []
+    config = traits(steerer).config
+    return [] if config is None else declared(config)
 
 
 @app.command()

@@ -184,7 +184,7 @@ def show(run_id: Annotated[int, typer.Argument(help="Run id (see `inspo-bench ru
     info = Table(title=f"run {run_id}", show_header=False)
     for key in ("suite", "steerer", "params", "policy", "checkpoint_sha256", "nominal", "scene_seed", "nfe",
                 "status", "git_rev", "host", "created_at", "finished_at", "config_hash"):
-        info.add_row(key, db.run_state(run_row, lease) if key == "status" else str(getattr(run_row, key)))
+        info.add_row(key, db.run_state(run_row, lease) if key == "status" else str(db.row_values(run_row)[key]))
     info.add_row("versions", ", ".join(f"{k} {v}" for k, v in run_row.versions.items()))
     out.print(info)
     eps = Table(title=f"{len(episodes)} episodes")

@@ -5,7 +5,7 @@ Noise is drawn on the CPU from the episode's generator and then moved, so every 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import torch
 
@@ -47,10 +47,16 @@ def place_policy(policy: Any, device: torch.device) -> Any:
     """The policy on `device` (as it is on the CPU); a policy that cannot move is a one-line error."""
     if device.type == CPU:
         return policy
-    move = getattr(policy, "to", None)
-    if move is None:
-        raise UserError(f"--device {device}: policy '{getattr(policy, 'name', policy)}' has no .to(device)")
-    return move(device)
+    if not isinstance(policy, Movable):
+        raise UserError(f"--device {device}: policy '{type(policy).__name__}' has no .to(device)")
+    return policy.to(device)
+
+
+@runtime_checkable
+class Movable(Protocol):
+    """A policy that can move its networks to another device (`--device`)."""
+
+    def to(self, device: torch.device) -> Any: ...
 
 
 COMPILE_OPTIONS = {"cpp_wrapper": True}  # torch.compile options of every --fast graph (policy and INSPO)

@@ -12,6 +12,7 @@ from typing import Any
 
 from inspo_bench.core.errors import UserError
 from inspo_bench.core.plugins import load_object
+from inspo_bench.core.steerer import traits
 
 TASK_PACKAGES = {"pusht": "inspo_bench.tasks.pusht:PACKAGE", "can": "inspo_bench.tasks.can:PACKAGE",
                  "lift": "inspo_bench.tasks.lift:PACKAGE", "libero_spatial": "inspo_bench.tasks.libero_spatial:PACKAGE"}
@@ -72,8 +73,9 @@ def policy_kind(name: str) -> Any:
 def default_policy(steerer: Any, suite: Any) -> str:
     """The policy a steerer runs when no --policy is given: its default, or the first of its alternatives that
     the suite ships where it ships no default (guided steers a flow policy on a suite without diffusion)."""
-    names = (steerer.default_policy, *getattr(steerer, "alternative_policies", ()))
-    return next((name for name in names if name in suite.policies), steerer.default_policy)
+    found = traits(steerer)
+    names = (found.default_policy, *found.alternative_policies)
+    return next((name for name in names if name in suite.policies), found.default_policy)
 
 
 def make_steerer(name: str, suite: Any, params: dict[str, Any]) -> Any:

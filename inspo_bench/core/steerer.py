@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -69,3 +69,43 @@ class Steerer(Protocol):
         ...
 
     def plan(self, ctx: PlanContext) -> Plan: ...
+
+
+@runtime_checkable
+class Accelerable(Protocol):
+    """A steerer with compiled code of its own for --fast (INSPO's iteration graphs)."""
+
+    def accelerate(self) -> None: ...
+
+
+# What the harness reads from a steerer class beyond the protocol, with the value a plug-in that declares
+# none of it gets (the shipped steerers declare them all in steer/config.py's ConfiguredSteerer).
+TRAIT_DEFAULTS: dict[str, Any] = {
+    "label": None, "order": 9, "version": 1, "fast_version": 1, "introduced": {}, "population": None,
+    "alternative_policies": (), "default_policy": "drifting", "Config": None,
+}
+
+
+@dataclass(frozen=True)
+class SteererTraits:
+    """A steerer's table label and order, identity versions, the parameters it added since runs were first
+    stored, what counts its population, its policies and its config class (None for a plug-in without one)."""
+
+    label: str
+    order: int
+    version: int
+    fast_version: int
+    introduced: dict[str, Any]
+    population: str | None
+    alternative_policies: tuple[str, ...]
+    default_policy: str
+    config: Any
+
+
+def traits(steerer: Any, name: str = "") -> SteererTraits:
+    """The traits of a steerer class or instance, read in this one place (`name` labels a plug-in without one)."""
+    found = {key: getattr(steerer, key, default) for key, default in TRAIT_DEFAULTS.items()}
+    return SteererTraits(label=found["label"] or name, order=found["order"], version=found["version"],
+                         fast_version=found["fast_version"], introduced=dict(found["introduced"]),
+                         population=found["population"], alternative_policies=tuple(found["alternative_policies"]),
+                         default_policy=found["default_policy"], config=found["Config"])

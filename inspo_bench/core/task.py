@@ -60,15 +60,52 @@ class Task(Protocol):
         """A plausible chunk (steps, action_dim) from the current state, for checking the rollout model."""
         ...
 
-    # Optional (a steerer that needs one does without when a task lacks it):
-    # restore(state) -> None: put the world in a state a demonstration stored (its `state` row), so the
-    #     task's own observation() renders it (image datasets, see frames.py);
-    # holding_chunk(steps) -> (steps, action_dim): actions that brake and stay where the robot is, INSPO's
-    #     last verified backup;
-    # waypoints() -> f(chunks (B, T, A)) -> features (B, T, S, F) as `predictor()` returns them, but as if
-    #     every command were reached exactly (the paper's action projection constrains these);
-    # debug_frame(size, planned (T, S, F) | None, executed (M, S, F)) -> (size, size, 3) uint8: the state as
-    #     people see it, constraints drawn even where the policy never sees them (figures and videos).
+    # Optional parts are the small protocols below (Holding, WithWaypoints, HoldsAfter, Evading, Restorable,
+    # GroupedRendering, Pictured): the harness asks `isinstance`, and a task without one does without it.
+
+
+@runtime_checkable
+class Holding(Protocol):
+    """A task that can brake and stay where the robot is: INSPO's last verified backup."""
+
+    def holding_chunk(self, steps: int) -> np.ndarray:
+        """(steps, action_dim): the actions that stop the robot and keep it (and what it holds) there."""
+        ...
+
+
+@runtime_checkable
+class WithWaypoints(Protocol):
+    """A task whose commands can be read as the states they ask for (the paper's action projection target)."""
+
+    def waypoints(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """chunks (B, T, A) -> features (B, T, S, F) as `predictor()` returns them, as if every command were
+        reached exactly."""
+        ...
+
+
+@runtime_checkable
+class Restorable(Protocol):
+    """A task that can put its world in a state a demonstration stored (its `state` row), so that its own
+    `observation()` renders it (image datasets, training/frames.py)."""
+
+    def restore(self, state: np.ndarray) -> None: ...
+
+
+@runtime_checkable
+class GroupedRendering(Protocol):
+    """A multi-world task (LIBERO: one world per task): stored rows render fastest grouped by world."""
+
+    def render_group(self, state: np.ndarray) -> int: ...
+
+
+@runtime_checkable
+class Pictured(Protocol):
+    """A task with a debug view: the state as people see it, constraints drawn even where the policy never
+    sees them (figures, videos, the Gymnasium environments' rgb_array)."""
+
+    def debug_frame(self, size: int, planned: np.ndarray | None, executed: np.ndarray) -> np.ndarray:
+        """planned (T, S, F) | None, executed (M, S, F) -> (size, size, 3) uint8."""
+        ...
 
 
 @runtime_checkable

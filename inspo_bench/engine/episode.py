@@ -18,7 +18,7 @@ from inspo_bench.core.policy import GenerativePolicy
 from inspo_bench.core.scene import Scene
 from inspo_bench.core.spec import SuiteSpec
 from inspo_bench.core.steerer import Plan, PlanContext, Steerer
-from inspo_bench.core.task import Evading, HoldsAfter, StepOutcome, Task
+from inspo_bench.core.task import Evading, Holding, HoldsAfter, StepOutcome, Task, WithWaypoints
 from inspo_bench.steer.cost import NonFiniteActions
 
 
@@ -128,7 +128,8 @@ def plan_context(task: Task, policy: GenerativePolicy, suite: SuiteSpec, history
                        predict=task.predictor(), constraints=task.constraints, margin=suite.plan_margin,
                        execute=hz.execute, generator=generator,
                        bounds=(task.action_low, task.action_high), violation_unit=suite.violation_unit,
-                       hold=_optional(task, "holding_chunk", chunk_length), waypoints=_optional(task, "waypoints"),
+                       hold=task.holding_chunk(chunk_length) if isinstance(task, Holding) else None,
+                       waypoints=task.waypoints() if isinstance(task, WithWaypoints) else None,
                        evasive=task.evasive_chunks(chunk_length) if isinstance(task, Evading) else None,
                        hold_after=task.hold_after if isinstance(task, HoldsAfter) else None, device=device)
 
@@ -140,12 +141,6 @@ def executable(plan: Plan, execute: int, steerer: Steerer, control_step: int) ->
         raise NonFiniteActions(f"steerer '{steerer.name}' returned non-finite actions at control step "
                                f"{control_step}; nothing was executed")
     return executed
-
-
-def _optional(task: Task, method: str, *args: Any) -> Any:
-    """An optional part of the Task protocol (holding chunk, waypoint model): None for a task without it."""
-    found = getattr(task, method, None)
-    return None if found is None else found(*args)
 
 
 def _summarize(infos: list[dict[str, Any]]) -> dict[str, Any]:

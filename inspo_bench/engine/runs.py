@@ -23,6 +23,7 @@ from inspo_bench.core.errors import UserError
 from inspo_bench.core.parallel import imap_unordered
 from inspo_bench.core.scene import Scene
 from inspo_bench.core.spec import config_hash, load_suite
+from inspo_bench.core.steerer import traits
 from inspo_bench.engine.episode import EpisodeResult
 from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker, run_config
 from inspo_bench.store import db
@@ -125,7 +126,7 @@ POPULATION_COPIES = 8
 
 def check_memory(worker: Worker, workers: int) -> None:
     """Refuse a particle count or batch whose population alone cannot fit in this machine's free memory."""
-    name = getattr(type(worker.steerer), "population", None)
+    name = traits(worker.steerer).population
     size = worker.steerer.params().get(name) if name else None
     available = provenance.available_memory()
     if not isinstance(size, int) or available is None:

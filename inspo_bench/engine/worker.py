@@ -21,6 +21,7 @@ from inspo_bench.core.policy import GenerativePolicy, check_compatible
 from inspo_bench.core.registry import default_policy, make_steerer
 from inspo_bench.core.scene import Scene
 from inspo_bench.core.spec import SuiteSpec, load_suite
+from inspo_bench.core.steerer import Accelerable, traits
 from inspo_bench.engine.episode import EpisodeObserver, EpisodeResult, play_episode
 from inspo_bench.store.identity import task_version_entry
 
@@ -99,7 +100,8 @@ class Worker:
             from inspo_bench.policies.fast import accelerate
 
             self.policy = accelerate(self.policy)
-            getattr(self.steerer, "accelerate", lambda: None)()  # a plug-in steerer may have none
+            if isinstance(self.steerer, Accelerable):  # a plug-in steerer may have no compiled code
+                self.steerer.accelerate()
         self.device = resolve_device(recipe.device)
         self.policy = place_policy(self.policy, self.device)
         self.task = self.suite.make_task()
@@ -135,7 +137,7 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
         "suite": worker.suite.semantic(),
         "scenes": scene_set,
         "steerer": worker.steerer_id,
-        "steerer_version": getattr(worker.steerer, "version", 1),
+        "steerer_version": traits(worker.steerer).version,
         "params": worker.steerer.params(),
         "policy": worker.policy_name,
         "checkpoint_sha256": worker.policy.digest,
@@ -151,7 +153,7 @@ def run_config(worker: Worker, scene_set: str, scene_seed: int | None) -> dict[s
 def fast_identity(steerer: Any) -> bool | int:
     """A --fast run's mark in its identity: True where --fast is the compiled U-Net alone, the steerer's
     `fast_version` where its own compiled code changed what it plans (so older --fast runs are not resumed)."""
-    version = getattr(steerer, "fast_version", 1)
+    version = traits(steerer).fast_version
     return True if version == 1 else version
 
 

@@ -20,7 +20,7 @@ from inspo_bench.core.errors import UserError
 from inspo_bench.core.features import Feature
 from inspo_bench.core.scene import Scene
 from inspo_bench.core.spec import SuiteSpec, load_suite
-from inspo_bench.core.task import Task
+from inspo_bench.core.task import Pictured, Task
 
 RENDER_SIZE = 256  # pixels of the rgb_array view
 LANGUAGE_LENGTH = 512  # longest instruction the Text space admits
@@ -102,7 +102,7 @@ class SuiteEnv(gym.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
-        draw = getattr(self.task, "debug_frame", None)
+        draw = self.task.debug_frame if isinstance(self.task, Pictured) else None
         if draw is None:
             raise UserError(f"task '{self.task.name}' has no view to render")
         executed = np.stack(self.executed) if self.executed else np.zeros((0, 1, 3))  # no path yet

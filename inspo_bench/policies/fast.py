@@ -21,6 +21,7 @@ from torch.nn import functional
 from inspo_bench.core.device import COMPILE_OPTIONS
 from inspo_bench.core.errors import UserError
 from inspo_bench.policies.nets import ConditionalUnet1D, ConvBlock, FiLMResidualBlock, chunk_padding, through_levels
+from inspo_bench.policies.unet import UnetPolicy
 
 
 def _gemm_weight(conv: nn.Conv1d | nn.ConvTranspose1d) -> torch.Tensor:
@@ -143,11 +144,11 @@ def accelerate(policy: Any, compile_net: bool = True) -> Any:
     """The policy with its U-Net replaced by the GEMM form, compiled by inductor for the shapes it meets
     (each batch size and grad mode compiles once per process, then hits torch's on-disk cache) unless
     `compile_net` is off; a policy without a U-Net is refused in one line."""
-    net = getattr(policy, "net", None)
-    owner, name = (net, "unet") if isinstance(getattr(net, "unet", None), ConditionalUnet1D) else (policy, "net")
-    unet = getattr(owner, name, None)
+    net = policy.net if isinstance(policy, UnetPolicy) else None
+    inner = dict(net.named_children()).get("unet") if isinstance(net, torch.nn.Module) else None
+    owner, name, unet = (net, "unet", inner) if isinstance(inner, ConditionalUnet1D) else (policy, "net", net)
     if not isinstance(unet, ConditionalUnet1D):
-        raise UserError(f"--fast: policy '{getattr(policy, 'name', policy)}' has no ConditionalUnet1D to accelerate")
+        raise UserError(f"--fast: policy '{type(policy).__name__}' has no ConditionalUnet1D to accelerate")
     fast = FastUnet(unet)
     setattr(owner, name, torch.compile(fast, dynamic=False, options=COMPILE_OPTIONS) if compile_net else fast)
     return policy

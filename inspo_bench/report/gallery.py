@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session
 
 from inspo_bench.analysis.replay import Replay, replay, replayable
 from inspo_bench.core.errors import UserError
+from inspo_bench.core.steerer import traits
 from inspo_bench.report.figures import StripRow, border_colour, captioned, strip, write_video
 from inspo_bench.report.tables import method_label, param_label, steerer_info, suite_defaults
 from inspo_bench.store import db
@@ -50,7 +51,7 @@ def method_runs(engine: Any, suite: str, scene_seed: int | None, scene: int) -> 
     if not chosen:
         where = "its frozen scenes" if scene_seed is None else f"scene seed {scene_seed}"
         raise UserError(f"no run of suite '{suite}' ({where}) has played scene {scene}")
-    return sorted(chosen.values(), key=lambda r: (getattr(steerer_info(r.steerer), "order", 9), r.policy, r.id))
+    return sorted(chosen.values(), key=lambda r: (traits(steerer_info(r.steerer)).order, r.policy, r.id))
 
 
 def runs_by_id(engine: Any, run_ids: Sequence[int], suite: str | None) -> list[db.Run]:

@@ -19,9 +19,10 @@ from sqlalchemy.orm import Session
 from inspo_bench.core import registry
 from inspo_bench.core.errors import UserError
 from inspo_bench.core.spec import column_groups, paper_table, table_suites
+from inspo_bench.core.steerer import traits
 from inspo_bench.report.planning import PLANNER_KEYS, plan_summary
 from inspo_bench.steer.config import declared
-from inspo_bench.store.db import Episode, Run, read_leases, run_state
+from inspo_bench.store.db import Episode, Run, planned, read_leases, row_values, run_state
 from inspo_bench.store.identity import plays_as_today, variant_label
 
 FORMATS = ("rich", "markdown", "latex", "csv", "json")
@@ -38,10 +39,10 @@ def steerer_info(steerer: str) -> Any:
 
 def param_columns(steerer: str) -> dict[str, str]:
     """Parameter name -> its label in the Param. column, as the steerer's config declares."""
-    found = steerer_info(steerer)
-    if found is None or not hasattr(found, "Config"):
+    config = traits(steerer_info(steerer)).config
+    if config is None:
         return {}
-    return {f.name: f.metadata["column"] for f in declared(found.Config) if f.metadata.get("column")}
+    return {f.name: f.metadata["column"] for f in declared(config) if f.metadata.get("column")}
 
 
 def scene_set_label(scene_seed: Any) -> str:
@@ -90,8 +91,7 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 def method_label(steerer: str, policy: str) -> str:
     """The steerer's label, naming the policy where it says {policy} ("Guided Flow"); an unsteered row is named
     after its policy ("Drifting Policy")."""
-    found = steerer_info(steerer)
-    label = getattr(found, "label", steerer)
+    label = traits(steerer_info(steerer), steerer).label
     name = policy.split(':')[-1].replace('_', ' ').title()
     return f"{name} Policy" if label == "Policy" else label.format(policy=name)
 
@@ -135,13 +135,12 @@ def load_frames(engine: Engine, suite: str | None) -> tuple[pd.DataFrame, pd.Dat
         if suite:
             query = query.where(Run.suite.in_(table_suites(suite)))
         leases = read_leases(session)
-        runs = pd.DataFrame([{**{c.name: getattr(r, c.name) for c in Run.__table__.columns},
-                              "planned": getattr(leases.get(r.id), "planned", None),
+        runs = pd.DataFrame([{**row_values(r), "planned": planned(leases.get(r.id)),
                               "state": run_state(r, leases.get(r.id))}
                              for r in session.scalars(query) if plays_as_today(r.config)])
         if runs.empty:
             return runs, pd.DataFrame()
-        eps = pd.DataFrame([{**{c.name: getattr(e, c.name) for c in Episode.__table__.columns if c.name != "extra"},
+        eps = pd.DataFrame([{**{k: v for k, v in row_values(e).items() if k != "extra"},
                              "plan_s": (e.extra or {}).get("plan_s", []), **plan_summary([e.extra])}
                             for e in session.scalars(select(Episode).where(Episode.run_id.in_(runs["id"].tolist())))])
     return runs, eps
@@ -204,14 +203,14 @@ def summary_frame(engine: Engine, suite: str | None = None, pool: bool = False) 
             "steerer": run["steerer"],
             "_param_key": _param_key(run["steerer"], run["params"]), "_params": run["params"],
             "_checkpoint": run["checkpoint_sha256"],
-            "_order": getattr(steerer_info(run["steerer"]), "order", 9),
+            "_order": traits(steerer_info(run["steerer"])).order,
             "policy": run["policy"], "nfe": run["nfe"], "param": param_label(run["steerer"], run["params"]),
             "param_base": param_label(run["steerer"], run["params"]),
             "variant": "", "variant_default": True,
             "n": n, "failed": int(eps["run_id"].isin(ids).sum()) - n, "planned": _planned(runs, ids),
             "unfinished": bool((runs[runs["id"].isin(ids)]["state"] != "finished").any()),
             "score": float(group["score"].mean()), "score_sd": float(group["score"].std(ddof=1)) if n > 1 else 0.0,
-            "params": {**getattr(steerer_info(run["steerer"]), "introduced", {}), **run["params"]},
+            "params": {**traits(steerer_info(run["steerer"])).introduced, **run["params"]},
             "nominal": nominal.get(same_policy(run, scenes), math.nan) if run["steerer"] == "none" else math.nan,
             "success": n_succ, "success_ci": wilson(n_succ, n),
             "cr": 100.0 * n_viol / n, "violated": n_viol, "cr_ci": wilson(n_viol, n),
@@ -265,7 +264,7 @@ def _label_differences(frame: pd.DataFrame) -> pd.DataFrame:
         labelled = bool(retrained[group.index].any())
         if len(group) < 2 and not labelled:  # a row of its own, one checkpoint: nothing to tell apart
             continue
-        introduced = getattr(steerer_info(group["steerer"].iloc[0]), "introduced", {})
+        introduced = traits(steerer_info(group["steerer"].iloc[0])).introduced
         params = {i: {**introduced, **p} for i, p in group["_params"].items()}
         differing = differing_keys(list(params.values()))
         if not differing and not labelled:  # the same parameters (another steerer version): nothing to add

@@ -31,7 +31,7 @@ class SteererConfig:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            object.__setattr__(self, f.name, f.metadata["check"](flag_name(f.name), getattr(self, f.name)))
+            object.__setattr__(self, f.name, f.metadata["check"](flag_name(f.name), vars(self)[f.name]))
 
     @classmethod
     def build(cls, steerer: str, params: Mapping[str, Any]) -> SteererConfig:

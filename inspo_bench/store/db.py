@@ -145,6 +145,16 @@ def open_existing(url: str | None) -> Engine:
     return engine
 
 
+def row_values(row: Base) -> dict[str, Any]:
+    """A stored row's columns as a plain dict (what tables and `show` print)."""
+    return {column.name: row.__dict__.get(column.key) for column in row.__table__.columns}
+
+
+def planned(lease: RunDriver | None) -> int | None:
+    """How many episodes the run's driver planned (None: a run stored before leases existed)."""
+    return None if lease is None else lease.planned
+
+
 def read_leases(session: Session) -> dict[int, RunDriver]:
     """The runs' leases; none in a database made before leases existed (read-only commands never add tables)."""
     if not inspect(session.get_bind()).has_table(RunDriver.__tablename__):
@@ -353,7 +363,7 @@ def list_runs(engine: Engine, suite: str | None = None) -> list[dict[str, Any]]:
                                       .group_by(Episode.run_id)).all())
         return [{"id": r.id, "suite": r.suite, "steerer": r.steerer, "params": r.params, "policy": r.policy,
                  "nominal": r.nominal, "scene_seed": r.scene_seed, "nfe": r.nfe, "finished": counts.get(r.id, 0),
-                 "planned": getattr(leases.get(r.id), "planned", None), "status": run_state(r, leases.get(r.id)),
+                 "planned": planned(leases.get(r.id)), "status": run_state(r, leases.get(r.id)),
                  "created": r.created_at.isoformat(timespec="seconds") if r.created_at else None}
                 for r in session.scalars(query)]
 

@@ -21,14 +21,15 @@ from typing import Any
 
 from inspo_bench.core import registry, spec
 from inspo_bench.core.errors import UserError
+from inspo_bench.core.steerer import traits
 
 Upgrade = Callable[[dict[str, Any]], dict[str, Any] | None]
 
 
 def stored_upgrade(steerer: Any) -> Upgrade:
     """For this steerer: a stored config -> today's form (None: it cannot be this steerer's run)."""
-    version = getattr(steerer, "version", 1)
-    introduced = getattr(steerer, "introduced", {})
+    found = traits(steerer)
+    version, introduced = found.version, found.introduced
     current = set(steerer.params())
 
     def upgrade(old: dict[str, Any]) -> dict[str, Any] | None:

@@ -28,6 +28,7 @@ from inspo_bench.core.features import Feature, describe
 from inspo_bench.core.home import results_dir
 from inspo_bench.core.parallel import imap_unordered
 from inspo_bench.core.spec import SuiteSpec, load_suite
+from inspo_bench.core.task import GroupedRendering, Restorable
 from inspo_bench.store.demos import episode_bounds
 
 MAX_BYTES = 2 * 1024**3  # a cache larger than this is refused: shrink the dataset or the images
@@ -135,7 +136,7 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     task = suite.make_task()
     check_renderable(suite, task.features)
     digest = digest or states_digest(dataset)
-    if not callable(getattr(task, "restore", None)):
+    if not isinstance(task, Restorable):
         raise UserError(f"task '{suite.task}' cannot restore a stored state, so its demonstrations cannot be rendered")
     with np.load(dataset) as data:
         states = np.asarray(data["state"])[rendered_rows(np.asarray(data["episode_ends"]), every)]
@@ -156,8 +157,8 @@ def render_demos(suite: SuiteSpec, dataset: Path, workers: int = 2,
     start, done = time.perf_counter(), 0
     # A multi-world task (LIBERO: one world per task) renders its rows grouped by world, so a job seldom
     # switches between worlds; the frames land in dataset order all the same.
-    group = getattr(task, "render_group", None)
-    order = np.argsort([group(state) for state in states], kind="stable") if callable(group) else np.arange(total)
+    order = np.argsort([task.render_group(state) for state in states], kind="stable") \
+        if isinstance(task, GroupedRendering) else np.arange(total)
     jobs = [(suite.name, states[order[i:i + CHUNK]], order[i:i + CHUNK]) for i in range(0, total, CHUNK)]
     for rows, chunk in imap_unordered(_render_chunk, jobs, workers):
         for name, values in chunk.items():
