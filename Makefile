@@ -86,10 +86,7 @@ nominal-pusht: install
 
 # Retrain the shipped policies (about 50 minutes each, run side by side with one thread each).
 policies: install
-	OMP_NUM_THREADS=1 $(BENCH) train --policy drifting --minutes 50 --eval-every 1500 --eval-episodes 5 \
-	  --final-episodes 20 > results/train_drifting.log 2>&1 & \
-	OMP_NUM_THREADS=1 $(BENCH) train --policy diffusion --batch 256 --minutes 50 --eval-every 3000 \
-	  --eval-episodes 3 --final-episodes 10 > results/train_diffusion.log 2>&1 & wait
+	BENCH=$(BENCH) scripts/train-pusht.sh
 
 # Regenerate the frozen data (deterministic; takes minutes).
 scenes: install
@@ -119,23 +116,8 @@ libero-data: install-libero
 # legs on the plain demonstrations, each continuing the last, the last two at lower learning rates; then
 # perturbed demonstrations (DART, docs/tasks/libero_spatial.md) and two legs on them.
 LIBERO_DART := results/demos/libero_spatial_dart.npz
-LIBERO_STATE := --task libero_spatial --obs state --policy drifting --dataset $(LIBERO_DEMOS) --eval-every 0 \
-  --final-episodes 10
-LIBERO_STATE_DART := --task libero_spatial --obs state --policy drifting --dataset $(LIBERO_DART) --eval-every 0 \
-  --final-episodes 0 --lr 1e-4
 policies-libero-state: install-libero $(LIBERO_DART)
-	mkdir -p results/ckpt results/logs
-	$(BENCH) train $(LIBERO_STATE) --minutes 15 --out results/ckpt/state_15.pt > results/logs/train_libero_state.log 2>&1
-	$(BENCH) train $(LIBERO_STATE) --minutes 30 --init results/ckpt/state_15.pt --out results/ckpt/state_45.pt \
-	  >> results/logs/train_libero_state.log 2>&1
-	$(BENCH) train $(LIBERO_STATE) --minutes 22 --lr 1.5e-4 --init results/ckpt/state_45.pt --out results/ckpt/state_67.pt \
-	  >> results/logs/train_libero_state.log 2>&1
-	$(BENCH) train $(LIBERO_STATE) --minutes 60 --lr 1e-4 --init results/ckpt/state_67.pt \
-	  --out results/ckpt/state_127.pt >> results/logs/train_libero_state.log 2>&1
-	$(BENCH) train $(LIBERO_STATE_DART) --minutes 35 --init results/ckpt/state_127.pt --out results/ckpt/state_dart.pt \
-	  >> results/logs/train_libero_state.log 2>&1
-	$(BENCH) train $(LIBERO_STATE_DART) --minutes 25 --init results/ckpt/state_dart.pt \
-	  --out inspo_bench/checkpoints/libero_spatial_state_drifting.pt >> results/logs/train_libero_state.log 2>&1
+	BENCH=$(BENCH) LIBERO_DEMOS=$(LIBERO_DEMOS) LIBERO_DART=$(LIBERO_DART) scripts/train-libero-state.sh
 $(LIBERO_DART): | install-libero
 	$(BENCH) demos libero_spatial --episodes 500 --seed 0 --perturb 0.4 --workers 2 --out $(LIBERO_DART)
 paper-libero-state: install-libero
@@ -146,35 +128,8 @@ paper-libero-state: install-libero
 # (18,549 frames, 1.8 GB), the Drifting policy end to end in three legs and a fourth on its encoders, frozen (their
 # features computed once), its flow-matching twin on the same frozen encoders; then both on the perturbed
 # demonstrations' every 4th step rendered twice, plain and with distractor spheres (docs/tasks/libero_spatial.md).
-LIBERO_TRAIN := --task libero_spatial --obs image --dataset $(LIBERO_DEMOS) --frame-every 4 --eval-every 0 \
-  --final-episodes 0
-LIBERO_TRAIN_DART := --task libero_spatial --obs image --dataset $(LIBERO_DART) --frame-every 4 --eval-every 0 \
-  --final-episodes 0 --also-frames libero_spatial_rendered --init-encoders results/ckpt/image_140.pt --freeze-encoders
-LIBERO_LOG := results/logs/train_libero.log
 policies-libero: install-libero $(LIBERO_DART)
-	mkdir -p results/ckpt results/logs
-	$(BENCH) render-demos --suite libero_spatial --dataset $(LIBERO_DEMOS) --frame-every 4 --workers 2
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 25 --out results/ckpt/image_25.pt > $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 60 --init results/ckpt/image_25.pt \
-	  --out results/ckpt/image_85.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 55 --lr 1.5e-4 --init results/ckpt/image_85.pt \
-	  --out results/ckpt/image_140.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy drifting --minutes 20 --lr 1e-4 --init results/ckpt/image_140.pt \
-	  --init-encoders results/ckpt/image_140.pt --freeze-encoders --out results/ckpt/image_160.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN) --policy flow --batch 256 --minutes 30 --init-encoders results/ckpt/image_140.pt \
-	  --freeze-encoders --out results/ckpt/flow_30.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) render-demos --suite libero_spatial --dataset $(LIBERO_DART) --frame-every 4 --workers 2
-	$(BENCH) render-demos --suite libero_spatial_rendered --dataset $(LIBERO_DART) --frame-every 4 --workers 2
-	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 40 --lr 1e-4 --init results/ckpt/image_160.pt \
-	  --out results/ckpt/image_dart.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 25 --lr 1e-4 --init results/ckpt/image_dart.pt \
-	  --out results/ckpt/image_dart2.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 30 --lr 5e-5 --init results/ckpt/image_dart2.pt \
-	  --out results/ckpt/image_dart3.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN_DART) --policy drifting --minutes 40 --lr 5e-5 --init results/ckpt/image_dart3.pt \
-	  --out inspo_bench/checkpoints/libero_spatial_drifting.pt >> $(LIBERO_LOG) 2>&1
-	$(BENCH) train $(LIBERO_TRAIN_DART) --policy flow --batch 256 --minutes 30 --init results/ckpt/flow_30.pt \
-	  --out inspo_bench/checkpoints/libero_spatial_flow.pt >> $(LIBERO_LOG) 2>&1
+	BENCH=$(BENCH) LIBERO_DEMOS=$(LIBERO_DEMOS) LIBERO_DART=$(LIBERO_DART) scripts/train-libero-image.sh
 
 # Table IV: every method on the 50 LIBERO-Spatial trials, the sphere not drawn and drawn into the images;
 # `table --suite libero_spatial` shows Not Rendered | Rendered side by side. Guided flow's strengths: the best
@@ -195,11 +150,7 @@ lift-data: install
 # The Drifting policy pools 8 demonstrations' chunks as positives, one drift group per chunk, normalized per
 # group, with a wide kernel added: with the defaults it draws the straight lift only, whatever the noise.
 policies-lift: install
-	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy drifting --minutes 35 --eval-every 0 --final-episodes 10 \
-	  --positives 8 --grouping chunk --option scale=group --option 'temperatures=[0.02,0.05,0.2,1.0]' \
-	  > results/train_lift_drifting.log 2>&1 & \
-	OMP_NUM_THREADS=1 $(BENCH) train --task lift --policy diffusion --batch 256 --minutes 40 --eval-every 2000 \
-	  --eval-episodes 3 --final-episodes 10 > results/train_lift_diffusion.log 2>&1 & wait
+	BENCH=$(BENCH) scripts/train-lift.sh
 
 # Table III: every method on the 10 Lift trials (the paper's count), then on the 50 of lift50.
 paper-lift: install
@@ -216,32 +167,13 @@ demo-frames: install
 
 # Retrain the shipped Push-T image policies: 60 minutes, then 50 more from that checkpoint (a fresh
 # cosine), each pair side by side with one thread each (about 2 h in all).
-STAGE1 := results/ckpt_stage1
 policies-pusht-image: install
-	$(BENCH) render-demos --suite pusht_image --workers 2
-	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy drifting --minutes 60 --eval-every 1000 \
-	  --eval-episodes 5 --final-episodes 20 --out $(STAGE1)/pusht_image_drifting.pt > results/train_pusht_image_drifting.log 2>&1 & \
-	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 60 \
-	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --out $(STAGE1)/pusht_image_diffusion.pt \
-	  > results/train_pusht_image_diffusion.log 2>&1 & wait
-	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy drifting --minutes 50 --lr 2e-4 --eval-every 1000 \
-	  --eval-episodes 5 --final-episodes 20 --init $(STAGE1)/pusht_image_drifting.pt > results/train_pusht_image_drifting2.log 2>&1 & \
-	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 50 \
-	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --init $(STAGE1)/pusht_image_diffusion.pt \
-	  --out $(STAGE1)/pusht_image_diffusion2.pt > results/train_pusht_image_diffusion2.log 2>&1 & wait
-	OMP_NUM_THREADS=1 $(BENCH) train --task pusht --obs image --policy diffusion --batch 128 --minutes 45 --lr 2e-4 \
-	  --eval-every 1000 --eval-episodes 3 --final-episodes 10 --init $(STAGE1)/pusht_image_diffusion2.pt \
-	  > results/train_pusht_image_diffusion3.log 2>&1
+	BENCH=$(BENCH) scripts/train-pusht-image.sh
 
 # Retrain the shipped Can image policies (about 3.2 h here): the Drifting policy end to end (125 minutes),
 # then the Diffusion policy on its frozen encoders (features computed once, 60 minutes).
 policies-can-image: install
-	$(BENCH) render-demos --suite can_image --workers 2
-	OMP_NUM_THREADS=1 $(BENCH) train --task can --obs image --policy drifting --minutes 125 --eval-every 1500 \
-	  --eval-episodes 3 --final-episodes 10 > results/train_can_image_drifting.log 2>&1
-	OMP_NUM_THREADS=1 $(BENCH) train --task can --obs image --policy diffusion --batch 256 --minutes 60 \
-	  --eval-every 3000 --eval-episodes 2 --final-episodes 6 --init-encoders inspo_bench/checkpoints/can_image_drifting.pt \
-	  --freeze-encoders > results/train_can_image_diffusion.log 2>&1
+	BENCH=$(BENCH) scripts/train-can-image.sh
 
 # The Image column group of Table I: every method and setting on the 50 Push-T scenes through the image
 # policies; `table --suite pusht` then shows State | Image side by side.

@@ -21,7 +21,7 @@ import torch
 from torch.profiler import ProfilerActivity, profile, record_function
 
 import inspo_bench.steer.inspo as inspo_module
-from inspo_bench.analysis.bench import record, replay
+from inspo_bench.analysis.probes import record, replay
 from inspo_bench.core.spec import load_suite
 from inspo_bench.engine.worker import Recipe, Worker
 from inspo_bench.steer.passes import EagerPasses

@@ -13,7 +13,7 @@ import argparse
 
 import torch
 
-from inspo_bench.analysis.bench import record, replay
+from inspo_bench.analysis.probes import record, replay
 from inspo_bench.core.spec import load_suite
 from inspo_bench.engine.worker import Recipe, Worker
 

@@ -10,17 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from inspo_bench.analysis.bench import (
-    BenchConfig,
-    Timing,
-    compared_methods,
-    limit_ms,
-    percentile,
-    record,
-    replay,
-    run_benchmark,
-    stage_count,
-)
+from inspo_bench.analysis.bench import BenchConfig, compared_methods, run_benchmark, stage_count
+from inspo_bench.analysis.probes import Timing, limit_ms, percentile, record, replay
 from inspo_bench.analysis.roofline import count_flops, gemm_peak_gflops
 from inspo_bench.core.spec import load_suite
 from inspo_bench.engine.worker import Recipe, Worker

@@ -103,3 +103,16 @@ def test_optional_members_are_asked_by_protocol_not_probed() -> None:
               for n in ast.walk(ast.parse(path.read_text()))
               if isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in ("hasattr", "getattr")]
     assert len(probes) <= 15, probes
+
+
+def test_modules_and_functions_stay_small() -> None:
+    """No module over 400 lines, no function body over 60 (docstring aside)."""
+    big = [f"{m}: {n}" for m, path in MODULES.items() if (n := len(path.read_text().splitlines())) > 400]
+    long = []
+    for m, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                body = node.body[1:] if ast.get_docstring(node) and len(node.body) > 1 else node.body
+                if (n := node.end_lineno - body[0].lineno + 1) > 60:
+                    long.append(f"{m}.{node.name}: {n}")
+    assert not big and not long, (big, long)

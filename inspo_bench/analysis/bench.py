@@ -18,60 +18,34 @@ from __future__ import annotations
 
 import dataclasses
 import statistics
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import torch
 
-from inspo_bench.analysis.roofline import count_flops, gemm_peak_gflops
-from inspo_bench.core.device import CPU, CPU_DEVICE, device_name, resolve_device, synchronize
+from inspo_bench.analysis.probes import (
+    EncoderProbe,
+    Method,
+    MethodRun,
+    PassProbe,
+    Timing,
+    fast_label,
+    limit_ms,
+    method,
+    record,
+)
+from inspo_bench.analysis.roofline import gemm_peak_gflops
+from inspo_bench.core.device import CPU, CPU_DEVICE, device_name, resolve_device
 from inspo_bench.core.errors import UserError
 from inspo_bench.core.parallel import imap_unordered
-from inspo_bench.core.registry import default_policy
 from inspo_bench.core.scene import Scene
 from inspo_bench.core.spec import SuiteSpec, load_suite
-from inspo_bench.core.steerer import Plan, PlanContext
-from inspo_bench.engine.episode import play_episode
-from inspo_bench.engine.worker import EPISODE_THREADS, Recipe, Worker, init_worker, play_in_worker
-from inspo_bench.steer.inspo import InspoSteerer
+from inspo_bench.engine.worker import EPISODE_THREADS, init_worker, play_in_worker
 from inspo_bench.store.identity import FAST_SUFFIX
 from inspo_bench.store.scenestore import suite_scenes
 
-
-@dataclass(frozen=True)
-class Method:
-    """A labelled row of the comparison: its worker's Recipe on whichever suite is benchmarked."""
-
-    label: str  # may name the policy it runs: "Guided {policy} (10 NFE)"
-    run: Recipe  # its suite_path is filled in per suite
-    key: str = ""  # its name for --methods
-
-    def recipe(self, suite_path: str, fast: bool = False, device: str = CPU) -> Recipe:
-        return dataclasses.replace(self.run, suite_path=suite_path, fast=fast, device=device)
-
-    def policy(self, suite: SuiteSpec) -> str:
-        from inspo_bench.core import registry
-
-        return self.run.policy or default_policy(registry.steerer_class(self.run.steerer), suite)
-
-    def available(self, suite: SuiteSpec) -> bool:
-        """Whether the suite ships this method's policy (a suite without a diffusion policy skips its rows)."""
-        return self.policy(suite) in suite.policies
-
-    def on(self, suite: SuiteSpec) -> Method:
-        """The method as run on the suite: its label names the policy it steers there."""
-        return dataclasses.replace(self, label=self.label.format(policy=self.policy(suite)))
-
-
-def method(label: str, steerer: str, params: dict[str, Any] | None = None, policy: str | None = None,
-           nfe: int | None = None, key: str = "") -> Method:
-    return Method(label, Recipe("", steerer, params or {}, policy, False, nfe), key)
-
-
 INSPO_KEY = "inspo"  # always compared: the benchmark is about it
-RECORDED_WITH = {"np": 32}  # the planner whose episodes define the recorded problems, whatever --np is
 
 
 def default_methods(np_: int) -> list[Method]:
@@ -93,215 +67,7 @@ def compared_methods(config: BenchConfig) -> list[Method]:
     return [m for m in default_methods(config.np) if not config.methods or m.key in {*config.methods, INSPO_KEY}]
 
 
-@dataclass
-class RecordedEpisode:
-    scene: Scene
-    contexts: list[PlanContext]
-
-
-@dataclass
-class Timing:
-    label: str
-    ms: list[float]  # one per timed planning call
-    infos: list[dict[str, Any]]
-    flops: list[int] = dataclasses.field(default_factory=list)  # one per recorded call, counted untimed
-    actions: list[Any] = dataclasses.field(default_factory=list)  # each recorded call's plan, first pass only
-
-    @property
-    def gflop_per_call(self) -> float:
-        return statistics.fmean(self.flops) / 1e9 if self.flops else float("nan")
-
-    @property
-    def gflops(self) -> float:
-        """Achieved rate: the mean call's FLOPs over the mean call's time (every pass replays every call)."""
-        return self.gflop_per_call / (statistics.fmean(self.ms) / 1e3) if self.flops else float("nan")
-
-    @property
-    def median(self) -> float:
-        return statistics.median(self.ms)
-
-    @property
-    def p90(self) -> float:
-        return percentile(self.ms, 90)
-
-
-def percentile(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    rank = (len(ordered) - 1) * q / 100
-    low = int(rank)
-    high = min(low + 1, len(ordered) - 1)
-    return ordered[low] + (ordered[high] - ordered[low]) * (rank - low)
-
-
-class _Recorder:
-    """A steerer wrapper that keeps every planning context it is handed."""
-
-    def __init__(self, inner: Any, keep: int) -> None:
-        self.inner, self.keep = inner, keep
-        self.name, self.default_policy = inner.name, inner.default_policy
-        self.contexts: list[PlanContext] = []
-
-    def params(self) -> dict[str, Any]:
-        return self.inner.params()
-
-    def reset(self) -> None:
-        self.inner.reset()
-
-    def plan(self, ctx: PlanContext) -> Plan:
-        if len(self.contexts) < self.keep:
-            self.contexts.append(ctx)
-        return self.inner.plan(ctx)
-
-
-def record(suite_name: str, n_scenes: int, steps: int) -> list[RecordedEpisode]:
-    """Play the first scenes with INSPO (Np 32, eager) and keep the first `steps` planning contexts of each:
-    the same problems whether the methods are then timed eager or --fast."""
-    suite = load_suite(suite_name)
-    worker = Worker(Recipe(str(suite.path), "inspo", RECORDED_WITH))
-    scenes, _ = suite_scenes(suite, n_scenes, None)
-    episodes = []
-    for scene in scenes:
-        recorder = _Recorder(worker.steerer, steps)
-        result = play_episode(worker.task, worker.policy, recorder, scene, suite)
-        if result.status != "done":
-            raise UserError(f"recording scene {scene.index} failed: {(result.error or '').splitlines()[0]}")
-        episodes.append(RecordedEpisode(scene, recorder.contexts))
-    return episodes
-
-
-def bound_calls(worker: Worker, episode: RecordedEpisode) -> Iterator[PlanContext]:
-    """The episode's recorded contexts as planning calls of this worker's policy and device, drawing their
-    noise from one stream seeded by the scene, as the runner does."""
-    generator = torch.Generator().manual_seed(episode.scene.seed)
-    for ctx in episode.contexts:
-        yield dataclasses.replace(ctx, policy=worker.policy, generator=generator, device=worker.device)
-
-
-def replay(worker: Worker, episodes: list[RecordedEpisode]) -> Iterator[tuple[float, Plan]]:
-    """(seconds, plan) for every recorded context, episode by episode, as the runner would call it."""
-    for episode in episodes:
-        worker.steerer.reset()
-        for call in bound_calls(worker, episode):
-            tic = time.perf_counter()
-            plan = worker.steerer.plan(call)
-            yield time.perf_counter() - tic, plan
-
-
-class MethodRun:
-    """One method's worker and the timings of all its replayed calls."""
-
-    def __init__(self, suite_path: str, method: Method, fast: bool = False, device: str = CPU) -> None:
-        self.worker = Worker(method.recipe(suite_path, fast, device))
-        self.timing = Timing(fast_label(method.label) if fast else method.label, [], [])
-
-    def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
-        for _ in zip(range(calls), replay(self.worker, episodes), strict=False):
-            pass
-
-    def run_once(self, episodes: list[RecordedEpisode]) -> None:
-        first = not self.timing.ms
-        for seconds, plan in replay(self.worker, episodes):
-            self.timing.ms.append(1e3 * seconds)
-            self.timing.infos.append(plan.info)
-            if first:
-                self.timing.actions.append(plan.actions)
-
-    def count(self, episodes: list[RecordedEpisode]) -> None:
-        """Every recorded call's FLOPs, replayed once more untimed (the same calls: same seeds and resets)."""
-        calls = replay(self.worker, episodes)
-        while True:
-            found, flops = count_flops(lambda: next(calls, None))
-            if found is None:
-                return
-            self.timing.flops.append(flops)
-
-
-class PassProbe:
-    """INSPO's two kinds of iteration alone, on every recorded context: forward+backward, and forward only."""
-
-    def __init__(self, suite_path: str, np_: int, device: str = CPU) -> None:
-        self.np = np_
-        self.worker = Worker(Recipe(suite_path, "inspo", {"np": np_}, device=device))
-        self.fb_ms: list[float] = []
-        self.f_ms: list[float] = []
-        self.fb_flops = self.f_flops = 0  # per particle, on the first recorded context
-        generator = torch.Generator().manual_seed(0)
-        self.noise = torch.randn((np_, *self.worker.policy.noise_shape), generator=generator).to(self.worker.device)
-
-    def _context(self, ctx: PlanContext) -> PlanContext:
-        return dataclasses.replace(ctx, policy=self.worker.policy, device=self.worker.device)
-
-    def _passes(self, ctx: PlanContext) -> tuple[float, float]:
-        steerer: InspoSteerer = self.worker.steerer
-        ctx, device = self._context(ctx), self.worker.device
-        tic = time.perf_counter()
-        x = self.noise.clone().requires_grad_(True)
-        _, _, total = steerer.evaluate(ctx, x)
-        steerer.descend(x, total)
-        synchronize(device)
-        middle = time.perf_counter()
-        with torch.no_grad():
-            steerer.evaluate(ctx, self.noise)
-        synchronize(device)
-        return middle - tic, time.perf_counter() - middle
-
-    def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
-        for ctx in [c for e in episodes for c in e.contexts][:calls]:
-            self._passes(ctx)
-
-    def count(self, episodes: list[RecordedEpisode]) -> None:
-        steerer: InspoSteerer = self.worker.steerer
-        ctx = self._context(episodes[0].contexts[0])
-
-        def forward_backward() -> None:
-            x = self.noise.clone().requires_grad_(True)
-            steerer.descend(x, steerer.evaluate(ctx, x)[2])
-
-        def forward() -> None:
-            with torch.no_grad():
-                steerer.evaluate(ctx, self.noise)
-
-        self.fb_flops = count_flops(forward_backward)[1] // self.np
-        self.f_flops = count_flops(forward)[1] // self.np
-
-    def run_once(self, episodes: list[RecordedEpisode]) -> None:
-        for episode in episodes:
-            for ctx in episode.contexts:
-                fb, f = self._passes(ctx)
-                self.fb_ms.append(1e3 * fb)
-                self.f_ms.append(1e3 * f)
-
-
-def limit_ms(timing: Timing, fb_ms: float, f_ms: float) -> list[float]:
-    """Per call: (k - 1) forward+backward passes and one forward pass, for the k iterations it used."""
-    return [(info["iterations"] - 1) * fb_ms + f_ms for info in timing.infos]
-
-
 FIXED_ITERATIONS = 10  # every call of the encode-once comparison runs exactly this many INSPO iterations
-
-
-class EncoderProbe:
-    """The policy's observation encoding alone, once per recorded context (what a planning call adds)."""
-
-    def __init__(self, policy: Any, device: torch.device) -> None:
-        self.policy, self.device = policy, device
-        self.ms: list[float] = []
-
-    def warm_up(self, episodes: list[RecordedEpisode], calls: int) -> None:
-        for ctx in [c for e in episodes for c in e.contexts][:calls]:
-            self._encode(ctx)
-
-    def _encode(self, ctx: PlanContext) -> float:
-        tic = time.perf_counter()
-        _ = dataclasses.replace(ctx, policy=self.policy, device=self.device).cond  # encodes, as a planning call does
-        synchronize(self.device)
-        return time.perf_counter() - tic
-
-    def run_once(self, episodes: list[RecordedEpisode]) -> None:
-        self.ms += [1e3 * self._encode(ctx) for episode in episodes for ctx in episode.contexts]
-
-    def count(self, episodes: list[RecordedEpisode]) -> None:
-        """Nothing: the encoder is timed for the encode-once comparison only."""
 
 
 @dataclass
@@ -531,10 +297,6 @@ def run_benchmark(config: BenchConfig, on_stage: Callable[[str], None] = lambda 
                                                 encode_once["state"].timing, encode_once["encoder"].ms)
     return BenchReport(config, machine(config.threads, target), latency, scaling[config.np],
                        [scaling[n] for n in sorted(set(config.np_sweep))], rates, once, max(peaks))
-
-
-def fast_label(label: str) -> str:
-    return label + FAST_SUFFIX
 
 
 def inspo_label(np_: int) -> str:

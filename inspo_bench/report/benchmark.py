@@ -8,7 +8,8 @@ import statistics
 from pathlib import Path
 from typing import Any
 
-from inspo_bench.analysis.bench import BenchReport, fast_label
+from inspo_bench.analysis.bench import BenchReport
+from inspo_bench.analysis.probes import fast_label
 from inspo_bench.report.tables import to_markdown
 from inspo_bench.store.identity import FAST_SUFFIX
 

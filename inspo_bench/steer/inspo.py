@@ -139,6 +139,17 @@ class InspoSteerer(ConfiguredSteerer):
         """One gradient step on J (evaluated at x in grad mode) for all particles at once (`step`)."""
         return self.step(x, EagerPasses.noise_gradient(x, total))
 
+    def gradient_pass(self, ctx: PlanContext, noise: torch.Tensor) -> None:
+        """One iteration's batched forward and backward pass and step from `noise` (left unchanged): what
+        each of an iteration's k - 1 non-final passes costs, for the latency bench's limit."""
+        x = noise.clone().requires_grad_(True)
+        self.descend(x, self.evaluate(ctx, x)[2])
+
+    @torch.no_grad()
+    def forward_pass(self, ctx: PlanContext, noise: torch.Tensor) -> None:
+        """One batched forward pass (chunks, cost, J) without gradients: the pass that finds a feasible chunk."""
+        self.evaluate(ctx, noise)
+
     def step(self, x: torch.Tensor, grad: torch.Tensor) -> tuple[torch.Tensor, int]:
         """The particles moved against J's gradient; returns them and how many were held.
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import statistics
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -22,11 +21,10 @@ import numpy as np
 import torch
 
 from inspo_bench.core import registry
-from inspo_bench.core.device import CPU, CPU_DEVICE, resolve_device
+from inspo_bench.core.device import CPU, resolve_device
 from inspo_bench.core.errors import UserError
 from inspo_bench.core.features import describe
 from inspo_bench.core.policy import PolicySpec
-from inspo_bench.core.scene import Scene, derive_seed
 from inspo_bench.core.spec import SUITES_DIR, SuiteSpec, load_suite
 from inspo_bench.policies.checkpoint import CHECKPOINT_DIR, load_checkpoint
 from inspo_bench.policies.language import vocabulary
@@ -34,6 +32,7 @@ from inspo_bench.policies.neighbours import neighbour_windows
 from inspo_bench.policies.normalize import MinMax
 from inspo_bench.policies.vision import EncoderConfig
 from inspo_bench.training.data import Windows, load_windows
+from inspo_bench.training.evaluate import evaluate_policy, heldout_scenes
 from inspo_bench.training.frames import demo_frames, rendered_rows, stores_observations
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
@@ -93,30 +92,6 @@ class EMA:
                 s.mul_(decay).add_(p.detach(), alpha=1.0 - decay)
             else:
                 s.copy_(p)
-
-
-def heldout_scenes(task: str, n: int) -> list[Scene]:
-    """Obstacle-free starts drawn apart from demonstrations and benchmark scenes."""
-    random_start = registry.task_package(task).random_start()  # one line for a task without held-out starts
-    scenes = []
-    for i in range(n):
-        start = random_start(np.random.default_rng(derive_seed(f"{task}-heldout", i)))
-        scenes.append(Scene(i, derive_seed(f"{task}-heldout-noise", i), tuple(float(v) for v in start), ()))
-    return scenes
-
-
-def evaluate_policy(policy: Any, suite_name: str, scenes: list[Scene], device: torch.device = CPU_DEVICE) -> float:
-    """Mean task score of the unsteered policy (on `device`) over obstacle-free scenes."""
-    from inspo_bench.engine.episode import play_episode
-    from inspo_bench.steer.none import NoSteerer
-
-    suite = load_suite(suite_name)
-    task = suite.make_task()
-    results = [play_episode(task, policy, NoSteerer(), s, suite, nominal=True, device=device) for s in scenes]
-    failed = [r.error for r in results if r.status != "done"]
-    if failed:
-        raise RuntimeError(f"evaluation episode failed: {failed[0]}")
-    return statistics.fmean(r.task_score for r in results)
 
 
 def _continue_from(path: Path, kind: str, net_cfg: dict[str, Any],
@@ -291,10 +266,7 @@ def train(cfg: TrainConfig, out: Path | None = None,
     kind_cls = registry.policy_kind(cfg.kind)
     options = kind_options(kind_cls, cfg.options)
     device = resolve_device(cfg.device)
-    if cfg.batch < 1 or cfg.minutes <= 0:
-        raise UserError("need --batch >= 1 and --minutes > 0")
-    if cfg.eval_every < 0 or cfg.final_eval_episodes < 0 or (cfg.eval_every and cfg.eval_episodes < 1):
-        raise UserError("need --eval-every >= 0, --final-episodes >= 0 and, with evaluations, --eval-episodes >= 1")
+    _check_budget(cfg)
     suite_name = training_suite(cfg.task, cfg.obs)
     suite = load_suite(suite_name)
     hz = suite.horizons
@@ -307,21 +279,10 @@ def train(cfg: TrainConfig, out: Path | None = None,
     states = torch.cat([frames[f.name] for f in spec.features if f.kind == "state"], dim=-1)
     rows_per_rendering = len(states) // renderings
     states = states[:rows_per_rendering]  # the proprioception is the same in every rendering
-    net_cfg = {"action_dim": windows.actions.shape[-1], "obs_dim": states.shape[-1], "observe": hz.observe,
-               "predict": hz.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64,
-               **vision_config(spec, cfg.encoder), **language_config(spec, frames)}
-    obs_norm, act_norm = MinMax.fit(states), MinMax.fit(windows.actions)
-    policy = kind_cls.untrained(spec, net_cfg, obs_norm, act_norm)
-    init: dict[str, Any] | None = None
-    if cfg.init:  # keep the normalization the weights were trained under
-        init, policy.obs_norm, policy.act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, policy.net)
-    if cfg.freeze_encoders and not cfg.init_encoders:
-        raise UserError("--freeze-encoders needs --init-encoders")
-    encoders = _encoders_from(Path(cfg.init_encoders), net_cfg, policy.net, cfg.freeze_encoders) \
-        if cfg.init_encoders else None
+    policy, init, encoders = _new_policy(cfg, kind_cls, spec, windows.actions, states, frames)
     actions = policy.act_norm.normalize(windows.actions)
     texts = [frames[f.name][:rows_per_rendering] for f in spec.features if f.kind == "language"]
-    positives = pooled_positives(policy.obs_norm.normalize(states), windows, getattr(options, "positives", 1), texts)
+    positives = pooled_positives(policy.obs_norm.normalize(states), windows, vars(options).get("positives", 1), texts)
     net = policy.to(device).net
     ema = EMA(net)
     params = sum(p.numel() for p in net.parameters())
@@ -341,35 +302,16 @@ def train(cfg: TrainConfig, out: Path | None = None,
         cond = policy.encode(obs, {k: v[rows].to(device) for k, v in encoded.items()})
         return policy.loss(cond, target, options)
 
-    evals: list[dict[str, float]] = []
     held = heldout_scenes(cfg.task, max(cfg.eval_episodes, cfg.final_eval_episodes))
-    start, step, seen, budget = time.perf_counter(), 0, 0, cfg.minutes * 60.0
-    net.train()
-    while step < cfg.max_steps and time.perf_counter() - start < budget:
-        progress = max(step / cfg.max_steps, (time.perf_counter() - start) / budget)
-        for group in optim.param_groups:
-            group["lr"] = cfg.lr * min(1.0, (step + 1) / 200) * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
-        loss = loss_of(torch.randint(0, len(actions), (cfg.batch,)))
-        optim.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
-        optim.step()
-        ema.update(net)
-        step += 1
-        seen += cfg.batch
-        record: dict[str, Any] = {"step": step, "loss": float(loss.detach()), "seconds": time.perf_counter() - start,
-                                  "samples_per_s": seen / (time.perf_counter() - start)}
-        if cfg.eval_every and step % cfg.eval_every == 0:
-            record["eval_score"] = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.eval_episodes],
-                                                   device)
-            evals.append({"step": step, "score": record["eval_score"]})
-            save()  # progress survives
-        if on_log is not None:
-            on_log(record)
+
+    def evaluate(episodes: int) -> float:
+        return evaluate_policy(policy.with_net(ema.shadow), suite_name, held[:episodes], device)
+
+    start = time.perf_counter()
+    step, evals = _optimize(cfg, net, ema, optim, loss_of, len(actions), evaluate, save, on_log)
     seconds = time.perf_counter() - start
     digest = save()
-    final = evaluate_policy(policy.with_net(ema.shadow), suite_name, held[: cfg.final_eval_episodes], device) \
-        if cfg.final_eval_episodes else None
+    final = evaluate(cfg.final_eval_episodes) if cfg.final_eval_episodes else None
     card = {"checkpoint": out.name, "sha256": digest, "kind": cfg.kind, "command": cfg.command,
             "data": {"path": dataset.name, "sha256": windows.digest, "episodes": windows.episodes,
                      "windows": len(actions)},
@@ -380,3 +322,59 @@ def train(cfg: TrainConfig, out: Path | None = None,
             "torch": torch.__version__}
     out.with_suffix(".card.json").write_text(json.dumps(card, indent=1) + "\n")
     return card
+
+
+def _check_budget(cfg: TrainConfig) -> None:
+    if cfg.batch < 1 or cfg.minutes <= 0:
+        raise UserError("need --batch >= 1 and --minutes > 0")
+    if cfg.eval_every < 0 or cfg.final_eval_episodes < 0 or (cfg.eval_every and cfg.eval_episodes < 1):
+        raise UserError("need --eval-every >= 0, --final-episodes >= 0 and, with evaluations, --eval-episodes >= 1")
+
+
+def _optimize(cfg: TrainConfig, net: torch.nn.Module, ema: EMA, optim: torch.optim.Optimizer,
+              loss_of: Callable[[torch.Tensor], torch.Tensor], n_windows: int, evaluate: Callable[[int], float],
+              save: Callable[[], str], on_log: Callable[[dict[str, Any]], None] | None) -> tuple[int, list]:
+    """AdamW on random batches of windows under a warm-up and cosine schedule, until the step or time budget
+    ends; the EMA weights evaluated (and saved, so progress survives) every `eval_every` steps."""
+    evals: list[dict[str, float]] = []
+    start, step, seen, budget = time.perf_counter(), 0, 0, cfg.minutes * 60.0
+    net.train()
+    while step < cfg.max_steps and time.perf_counter() - start < budget:
+        progress = max(step / cfg.max_steps, (time.perf_counter() - start) / budget)
+        for group in optim.param_groups:
+            group["lr"] = cfg.lr * min(1.0, (step + 1) / 200) * 0.5 * (1 + math.cos(math.pi * min(progress, 1.0)))
+        loss = loss_of(torch.randint(0, n_windows, (cfg.batch,)))
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        optim.step()
+        ema.update(net)
+        step += 1
+        seen += cfg.batch
+        record: dict[str, Any] = {"step": step, "loss": float(loss.detach()), "seconds": time.perf_counter() - start,
+                                  "samples_per_s": seen / (time.perf_counter() - start)}
+        if cfg.eval_every and step % cfg.eval_every == 0:
+            record["eval_score"] = evaluate(cfg.eval_episodes)
+            evals.append({"step": step, "score": record["eval_score"]})
+            save()
+        if on_log is not None:
+            on_log(record)
+    return step, evals
+
+
+def _new_policy(cfg: TrainConfig, kind_cls: Any, spec: PolicySpec, actions: torch.Tensor, states: torch.Tensor,
+                frames: dict[str, Any]) -> tuple[Any, dict[str, Any] | None, dict[str, Any] | None]:
+    """The untrained policy with its normalizers fitted on the data, or continuing `--init` (whose
+    normalization it keeps), its encoders from `--init-encoders`; with what each start came from."""
+    net_cfg = {"action_dim": actions.shape[-1], "obs_dim": states.shape[-1], "observe": spec.observe,
+               "predict": spec.predict, "down_dims": list(cfg.down_dims), "step_embed_dim": 64,
+               **vision_config(spec, cfg.encoder), **language_config(spec, frames)}
+    policy = kind_cls.untrained(spec, net_cfg, MinMax.fit(states), MinMax.fit(actions))
+    init: dict[str, Any] | None = None
+    if cfg.init:  # keep the normalization the weights were trained under
+        init, policy.obs_norm, policy.act_norm = _continue_from(Path(cfg.init), cfg.kind, net_cfg, policy.net)
+    if cfg.freeze_encoders and not cfg.init_encoders:
+        raise UserError("--freeze-encoders needs --init-encoders")
+    encoders = _encoders_from(Path(cfg.init_encoders), net_cfg, policy.net, cfg.freeze_encoders) \
+        if cfg.init_encoders else None
+    return policy, init, encoders
