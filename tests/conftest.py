@@ -27,3 +27,20 @@ def cli(capsys: pytest.CaptureFixture[str]):
         return code, captured.out, captured.err
 
     return invoke
+
+
+@pytest.fixture
+def interrupt_after_first_write(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C right after a run's first episode row is written (as a user stops a run)."""
+    from inspo_bench.engine import runs
+
+    original = runs.db.write_episode
+    calls = {"n": 0}
+
+    def write_then_interrupt(*args, **kwargs):
+        original(*args, **kwargs)
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(runs.db, "write_episode", write_then_interrupt)

@@ -193,19 +193,7 @@ def test_a_second_driver_on_a_running_run_stops_at_once_naming_the_holder(cli, i
     assert code == 0 and "0 episodes played" in out, "a dead driver's lease is taken over"
 
 
-def test_a_table_row_below_its_planned_count_is_marked(cli, monkeypatch) -> None:
-    from inspo_bench.engine import runs
-
-    original = runs.db.write_episode
-    calls = {"n": 0}
-
-    def write_then_interrupt(*args, **kwargs):
-        original(*args, **kwargs)
-        calls["n"] += 1
-        if calls["n"] == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(runs.db, "write_episode", write_then_interrupt)
+def test_a_table_row_below_its_planned_count_is_marked(cli, interrupt_after_first_write) -> None:
     assert cli("run", "--suite", "smoke", "--policy", TOY)[0] == 3
     code, out, _ = cli("table", "--format", "markdown")
     assert code == 0 and "| 1 of 2 |" in out

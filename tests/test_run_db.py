@@ -63,17 +63,7 @@ def test_shipped_policy_gives_identical_episodes_serial_and_pooled(cli, isolated
 
 
 def test_interrupted_run_resumes_with_no_duplicate_and_no_missing_episode(cli, isolated: Path,
-                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
-    original = runs.db.write_episode
-    calls = {"n": 0}
-
-    def write_then_interrupt(*args, **kwargs):
-        original(*args, **kwargs)
-        calls["n"] += 1
-        if calls["n"] == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(runs.db, "write_episode", write_then_interrupt)
+                                                                          interrupt_after_first_write) -> None:
     code, _, err = cli("run", "--suite", "pusht", "--policy", TOY, "--scenes", "3")
     assert code == 3 and "resume" in err
     assert _rows(isolated / "test.db", "select status from runs") == [("interrupted",)]
