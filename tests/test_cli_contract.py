@@ -67,6 +67,7 @@ BAD_INPUTS = [
     (("run", "--suite", "smoke", "--steerer", "inspo", "--np", "1"), "--np must be an integer >= 2"),
     (("run", "--suite", "smoke", "--steerer", "best_of_n", "--n", "0"), "--n must be"),
     (("run", "--suite", "smoke", "--steerer", "none", "--lambda-c", "3"), "has no parameter 'lambda_c'"),
+    (("run", "--suite", "smoke", "--steerer", "cem", "--elites", "40"), "--elites (40) must not exceed --np (32)"),
     (("run", "--suite", "smoke", "--nfe", "10"), "takes no --nfe"),
     (("run", "--suite", "smoke", "--nfe", "ten"), "--nfe wants numbers"),
     (("run", "--suite", "smoke", "--policy", TOY, "--executor", "dask"), "--executor must be one of local, ray"),

@@ -10,7 +10,7 @@ from inspo_bench.engine.worker import WARM_UP_CALLS, Recipe, Worker
 from inspo_bench.store.scenestore import frozen_scenes
 
 CASES = [("none", {}, None), ("best_of_n", {"n": 4}, None), ("projection", {}, None),
-         ("inspo", {"np": 4, "kmax": 3}, None), ("guided", {}, 10)]
+         ("inspo", {"np": 4, "kmax": 3}, None), ("guided", {}, 10), ("cem", {"np": 4, "iters": 3, "elites": 2}, None)]
 
 
 @pytest.mark.parametrize(("steerer", "params", "nfe"), CASES, ids=[c[0] for c in CASES])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 STEERERS = [("none", ()), ("none", ("--policy", "diffusion", "--nfe", "10")), ("best_of_n", ()),
-            ("projection", ()), ("guided", ("--nfe", "10")), ("inspo", ("--np", "8"))]
+            ("projection", ()), ("guided", ("--nfe", "10")), ("inspo", ("--np", "8")), ("cem", ("--np", "8"))]
 
 
 @pytest.mark.parametrize("steerer, extra", STEERERS)
@@ -21,7 +21,7 @@ def test_smoke_table_lists_every_method(cli) -> None:
     code, md, _ = cli("table", "--suite", "smoke", "--format", "markdown")
     assert code == 0
     for label in ("Drifting Policy", "Diffusion Policy", "Best-of-N", "Action Projection", "Guided Diffusion",
-                  "INSPO"):
+                  "INSPO", "CEM"):
         assert label in md
 
 

@@ -130,7 +130,7 @@ def test_fallback_never_picks_a_non_finite_chunk_even_when_every_cost_overflowed
                      chunk_violation=torch.tensor([inf, inf, inf, 0.7]))
     x = torch.randn(4, 16, 2)
     steerer = InspoSteerer(np=4, fallback=fallback)
-    assert steerer._select(x, x.clone(), cost, torch.full((4,), inf), torch.zeros(4, dtype=torch.bool)) == 3
+    assert steerer.select(x, x.clone(), cost, torch.full((4,), inf), torch.zeros(4, dtype=torch.bool)) == 3
 
 
 def test_max_step_bounds_each_particles_step() -> None:

@@ -22,6 +22,7 @@ STEERERS = {
     "projection": "inspo_bench.steer.projection:ProjectionSteerer",
     "guided": "inspo_bench.steer.guided:GuidedSteerer",
     "inspo": "inspo_bench.steer.inspo:InspoSteerer",
+    "cem": "inspo_bench.steer.cem:CemSteerer",
 }
 STEERER_ALIASES = {"best-of-n": "best_of_n", "bon": "best_of_n"}
 POLICIES = {"drifting": "inspo_bench.policies.shipped:drifting", "diffusion": "inspo_bench.policies.shipped:diffusion",

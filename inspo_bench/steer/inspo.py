@@ -188,17 +188,17 @@ class InspoSteerer(ConfiguredSteerer):
             current = self.passes(ctx, x, check=iteration >= c.kmin, last=iteration == c.kmax)
             actions, cost, total = current.actions, current.cost, current.total
             nonfinite = max(nonfinite, int((~cost.finite).sum()))
-            feasible, tails = self._violation(cost) <= 0, None
+            feasible, tails = self.violation(cost) <= 0, None
             if iteration >= c.kmin and c.terminal != "none" and bool(feasible.any()):
                 chunk_feasible = int(feasible.sum())
-                feasible, tails = self._terminal(ctx, actions.detach(), feasible)
+                feasible, tails = self.terminal_check(ctx, actions.detach(), feasible)
                 rejected += chunk_feasible - int(feasible.sum())
             if (iteration >= c.kmin and bool(feasible.any())) or iteration == c.kmax:
                 break
             x, held = self.step(x, current.gradient())
             held_back += held
         with torch.no_grad():
-            chosen = self._select(x, ref, cost, total, feasible)
+            chosen = self.select(x, ref, cost, total, feasible)
             if c.warm_start == "half":
                 keep = torch.argsort(torch.nan_to_num(total, nan=torch.inf))[: c.np // 2]
                 self.warm = (x[keep].detach().clone(), ref[keep].clone())
@@ -208,13 +208,17 @@ class InspoSteerer(ConfiguredSteerer):
                 info["terminal_rejected"] = rejected
             chunk = actions[chosen].detach()
             if not bool(feasible.any()):
-                chunk, info["backup"] = self._backup(ctx, chunk)
+                chunk, info["backup"] = self.backup(ctx, chunk)
                 info["feasible"] = info["backup"] in VERIFIED
-            # The next call's first backup: this plan, with the tail that made it pass the terminal check.
-            self.previous = chunk if tails is None or not bool(feasible[chosen]) else torch.cat([chunk, tails[chosen]])
+            self.keep_for_next_call(chunk, tails, feasible, chosen)
             return Plan(chunk.cpu().numpy(), info)
 
-    def _terminal(self, ctx: PlanContext, actions: torch.Tensor, feasible: torch.Tensor
+    def keep_for_next_call(self, chunk: torch.Tensor, tails: torch.Tensor | None, feasible: torch.Tensor,
+                           chosen: int) -> None:
+        """The next call's first backup: this plan, with the tail that made it pass the terminal check."""
+        self.previous = chunk if tails is None or not bool(feasible[chosen]) else torch.cat([chunk, tails[chosen]])
+
+    def terminal_check(self, ctx: PlanContext, actions: torch.Tensor, feasible: torch.Tensor
                   ) -> tuple[torch.Tensor, torch.Tensor | None]:
         """(the particles still feasible once each chunk must end where a continuation is feasible too, each
         particle's first feasible continuation (B, T, A)); where the task has no continuation, unchanged."""
@@ -242,7 +246,7 @@ class InspoSteerer(ConfiguredSteerer):
             tails.append(evasive[None].expand(len(chunks), -1, -1, -1))
         return torch.cat(tails, dim=1) if tails else None
 
-    def _backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
+    def backup(self, ctx: PlanContext, fallback: torch.Tensor) -> tuple[torch.Tensor, int]:
         """With `verified`: the first feasible of (previous plan's remainder, holding chunk, evasive chunks);
         else `fallback`."""
         if self.config.fallback != "verified":
@@ -259,20 +263,20 @@ class InspoSteerer(ConfiguredSteerer):
             candidates += [(_fit(chunk, len(fallback)), EVADE) for chunk in evasive]
         if candidates:
             cost = chunk_cost(ctx, torch.stack([chunk for chunk, _ in candidates]), self.config.lambda_c)
-            for (chunk, kind), ok in zip(candidates, (self._violation(cost) <= 0).tolist(), strict=True):
+            for (chunk, kind), ok in zip(candidates, (self.violation(cost) <= 0).tolist(), strict=True):
                 if ok:
                     return chunk, kind
         return fallback, UNVERIFIED
 
-    def _violation(self, cost: ChunkCost) -> torch.Tensor:
+    def violation(self, cost: ChunkCost) -> torch.Tensor:
         return cost.exec_violation if self.config.feasible_on == "execute" else cost.chunk_violation
 
-    def _select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor,
+    def select(self, x: torch.Tensor, ref: torch.Tensor, cost: ChunkCost, total: torch.Tensor,
                 feasible: torch.Tensor) -> int:
         """The feasible particle closest to its reference; else the fallback (never a non-finite chunk)."""
         require_finite(cost)
         distance = torch.where(cost.finite, (x - ref).flatten(1).norm(dim=-1), torch.inf)
-        violation = self._violation(cost)
+        violation = self.violation(cost)
         if bool(feasible.any()):
             return int(torch.where(feasible, distance, torch.inf).argmin())
         if self.config.fallback == "closest":
