@@ -267,3 +267,11 @@ def test_score_intervals_in_plots_stay_within_the_score_range() -> None:
     low, high = score_bars(rows)
     assert low[0] == 2.0 and high[1] == 2.0, "cut at 0 and at 100"
     assert low[2] == high[2] > 0
+
+
+def test_show_gives_a_steerers_mean_iterations_to_match_budgets_with(cli) -> None:
+    assert cli("run", "--suite", "smoke", "--steerer", "inspo", "--np", "4", "--kmax", "3")[0] == 0
+    code, out, _ = cli("show", "1")
+    assert code == 0 and "iterations per control step: " in out
+    mean = float(out.split("iterations per control step: ")[1].split()[0])
+    assert 2.0 <= mean <= 3.0, "between INSPO's kmin (2) and this run's kmax (3)"

@@ -202,15 +202,18 @@ def show(run_id: Annotated[int, typer.Argument(help="Run id (see `inspo-bench ru
 
 def _planner_records(episodes: list) -> None:
     """What the planner did over the run, and why each violating episode violated."""
-    from inspo_bench.report.planning import plan_summary, violation_reason
+    from inspo_bench.report.planning import mean_iterations, plan_summary, violation_reason
 
     done = [e for e in episodes if e.status == "done"]
     totals = plan_summary(e.extra for e in done)
+    iterations = mean_iterations(e.extra for e in done)
     out.print(f"control steps {totals['control_steps']}: no feasible particle {totals['no_feasible']}, "
               f"ran the previous plan {totals['backup_previous']}, the holding chunk {totals['backup_hold']}, "
               f"an evasive chunk {totals['backup_evade']}, an unverified fallback {totals['unverified']}; "
               f"some particle non-finite {totals['nonfinite_steps']}, held back {totals['held_steps']}",
               highlight=False)
+    if iterations is not None:
+        out.print(f"iterations per control step: {iterations:.2f} on average (batched forward passes)")
     violating = [e for e in done if e.violated]
     if violating:
         print_table(f"{len(violating)} violating episodes",

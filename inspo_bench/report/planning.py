@@ -42,6 +42,13 @@ def plan_summary(extras: Iterable[dict[str, Any] | None]) -> dict[str, int]:
     return totals
 
 
+def mean_iterations(extras: Iterable[dict[str, Any] | None]) -> float | None:
+    """A steerer's iterations per control step on average (INSPO's and CEM's: their batched forward passes;
+    what CEM's `--iters` is set to, to match an INSPO run), or None for a steerer that records none."""
+    counts = [n for extra in extras for n in _column(extra, "iterations")]
+    return sum(counts) / len(counts) if counts else None
+
+
 def violation_reason(extra: dict[str, Any] | None) -> tuple[int | None, str, str]:
     """(first violating control step, counted from 1; the cause: MODEL_ERROR when its plan was judged feasible
     on the rollout model, DEAD_END when nothing was; why its plan ran) for a violating episode."""

@@ -10,7 +10,7 @@ backups first, with `fallback = verified`).
 
 It answers "does INSPO's gradient matter?" at a matched budget: a CEM iteration is one batched forward
 pass, an INSPO iteration a forward and a backward pass. Give `--iters` the mean number of iterations an INSPO
-run used (`inspo-bench show RUN`'s planner records) to match their forward passes.
+run used (`inspo-bench show RUN` prints it: "iterations per control step") to match their forward passes.
 """
 
 from __future__ import annotations
