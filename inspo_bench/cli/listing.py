@@ -85,15 +85,14 @@ def _fields(steerer: Any) -> list[Any]:
 def policies() -> None:
     """List the registered policies, their kinds and the suites that ship a checkpoint for each."""
     from inspo_bench.core.spec import list_suites, load_suite
+    from inspo_bench.engine.worker import takes_nfe
 
     shipped: dict[str, list[str]] = {}
     for path in list_suites():
         suite = load_suite(str(path))
         for name in suite.policies:
             shipped.setdefault(name, []).append(suite.name)
-    body = [[name, "nfe (multi-step)" if name in MULTI_STEP else "one step", ", ".join(shipped.get(name, [])) or "--"]
+    body = [[name, "nfe (multi-step)" if takes_nfe(name) else "one step", ", ".join(shipped.get(name, [])) or "--"]
             for name in registry.POLICIES]
     print_table("Policies (or module:factory)", ["name", "sampling", "suites with a checkpoint"], body)
 
-
-MULTI_STEP = ("diffusion", "flow")  # the policies whose factory takes --nfe

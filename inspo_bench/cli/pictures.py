@@ -220,8 +220,8 @@ def _write_report(page_path: Path, folder: Path, db_url: str | None, suite: str 
         frame = frame[frame["suite"].isin([s.strip() for s in suite.split(",")])]
         if frame.empty:
             raise UserError(f"no finished runs of suite(s) {suite}")
-    _writable(folder)
-    _writable(page_path.parent)
+    for place in {folder, page_path.parent}:  # one folder, unless --inline writes the page elsewhere
+        _writable(place)
     sections = []
     for (name, scene_set), group in frame.groupby(["suite", "scene_set"], sort=False):
         label = score_label(group["task"].iloc[0])

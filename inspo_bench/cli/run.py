@@ -139,9 +139,10 @@ def _command_specs(suite: str, steerer: str, policy: str | None, n_scenes: int |
 
 def _plan_specs(plan: Path, suite: str | None, steerer_options: dict[str, str | None],
                 param: list[str] | None) -> list[RunSpec]:
-    given = [f"--{flag_name(k)}" for k, v in steerer_options.items() if v is not None] + (["--param"] if param else [])
-    if suite is not None or given:
-        raise UserError(f"--plan names every run itself: leave out {(['--suite'] if suite else []) + given}"[:200])
+    given = (["--suite"] if suite is not None else []) + [f"--{flag_name(k)}" for k, v in steerer_options.items()
+                                                          if v is not None] + (["--param"] if param else [])
+    if given:
+        raise UserError(f"--plan names every run itself: leave out {', '.join(given)}")
     return read_plan(plan)
 
 

@@ -167,8 +167,7 @@ def play_prepared(prepared: PreparedRun, workers: int, on_start: Callable[[int, 
         todo = [s for s in scenes if s.index not in done]
         if on_start is not None:
             on_start(run.id, len(todo))
-        worker = prepared.worker or Worker(prepared.recipe)
-        results = _results(worker, prepared.recipe, todo, workers, executor, ray_address)
+        results = _results(prepared, todo, workers, executor, ray_address)
         failed = _write_all(engine, url, run.id, results, on_episode)
         complete = _finish(engine, url, run.id, {s.index for s in scenes})
     return RunSummary(run.id, len(scenes), len(scenes) - len(todo), len(todo), failed, complete)
@@ -205,13 +204,17 @@ def _run_fields(worker: Worker, config: dict[str, Any], scene_seed: int | None) 
     }
 
 
-def _results(worker: Worker, recipe: Recipe, todo: list[Scene], workers: int, executor: str,
+def _results(prepared: PreparedRun, todo: list[Scene], workers: int, executor: str,
              ray_address: str | None) -> Iterator[EpisodeResult]:
+    """The episodes' results as they finish; only a serial local run plays in this process (with the worker
+    the checks built, or one built now for a run of a sweep)."""
+    recipe = prepared.recipe
     if executor == "ray":
         from inspo_bench.engine.ray_executor import play_on_ray
 
         return play_on_ray(recipe, todo, workers, ray_address, EPISODE_THREADS)
     if workers == 1:
+        worker = prepared.worker or Worker(recipe)
         return (worker.play(scene) for scene in todo)
     return imap_unordered(play_in_worker, todo, workers, init_worker, (recipe, EPISODE_THREADS))
 

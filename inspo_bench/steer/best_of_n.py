@@ -3,21 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
 
 import torch
 
 from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
-from inspo_bench.steer.cost import chunk_cost, noise_regularizer, require_finite
-from inspo_bench.steer.params import non_negative, positive_int
+from inspo_bench.steer.cost import chunk_cost, lambda_c_param, lambda_reg_param, noise_regularizer, require_finite
+from inspo_bench.steer.params import positive_int
 
 
 @dataclass(frozen=True)
 class BestOfNConfig(SteererConfig):
     n: int = param(32, "Best-of-N samples.", positive_int, column="N")
-    lambda_reg: float = param(10.0, "Noise regularizer weight.", non_negative)
-    lambda_c: float = param(0.05, "Hinge weight per violation unit.", partial(non_negative, strictly=True))
+    lambda_reg: float = lambda_reg_param()
+    lambda_c: float = lambda_c_param()
 
 
 class BestOfNSteerer(ConfiguredSteerer):

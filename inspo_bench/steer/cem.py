@@ -24,16 +24,16 @@ import torch
 from inspo_bench.core.errors import UserError
 from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
-from inspo_bench.steer.cost import ChunkCost, require_finite
+from inspo_bench.steer.cost import ChunkCost, lambda_c_param, lambda_reg_param, require_finite
 from inspo_bench.steer.inspo import (
-    FALLBACKS,
-    FEASIBLE_ON,
     PARTICLE,
-    SWITCH,
-    TERMINALS,
     VERIFIED,
     WARM_STARTS,
     InspoSteerer,
+    evade_param,
+    fallback_param,
+    feasible_on_param,
+    terminal_param,
 )
 from inspo_bench.steer.params import choice, non_negative, positive_int
 
@@ -47,18 +47,14 @@ class CemConfig(SteererConfig):
                        column="iters")
     elites: int = param(8, "CEM elites the Gaussian is refitted to.", positive_int)
     min_std: float = param(0.05, "CEM floor on the refitted spread (per noise dimension).", positive)
-    lambda_reg: float = param(10.0, "Noise regularizer weight.", non_negative)
-    lambda_c: float = param(0.05, "Hinge weight per violation unit.", positive)
-    fallback: str = param("verified", "CEM when nothing is feasible: " + " | ".join(FALLBACKS) + " (as INSPO's).",
-                          partial(choice, options=FALLBACKS))
-    feasible_on: str = param("execute", "CEM feasibility on the executed actions or the whole chunk.",
-                             partial(choice, options=FEASIBLE_ON))
+    lambda_reg: float = lambda_reg_param()
+    lambda_c: float = lambda_c_param()
+    fallback: str = fallback_param()
+    feasible_on: str = feasible_on_param()
     warm_start: str = param("half", "CEM warm start: half (the N_p/2 lowest-cost samples open the next call) "
                                     "or none.", partial(choice, options=WARM_STARTS))
-    evade: str = param("on", "CEM's last verified backup: the task's evasive chunks: on | off.",
-                       partial(choice, options=SWITCH))
-    terminal: str = param("none", "CEM accepts a sample only if a continuation after its chunk is feasible too: "
-                                  + " | ".join(TERMINALS) + " (as INSPO's).", partial(choice, options=TERMINALS))
+    evade: str = evade_param()
+    terminal: str = terminal_param()
 
     def __post_init__(self) -> None:
         super().__post_init__()

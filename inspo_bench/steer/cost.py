@@ -13,11 +13,25 @@ execute a non-finite chunk in any case.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
+from typing import Any
 
 import torch
 
 from inspo_bench.core.constraints import total_violation
 from inspo_bench.core.steerer import PlanContext
+from inspo_bench.steer.config import param
+from inspo_bench.steer.params import non_negative
+
+
+def lambda_reg_param() -> Any:
+    """J's weight on the noise regularizer, as every steerer that minimizes J declares it."""
+    return param(10.0, "Noise regularizer weight.", non_negative)
+
+
+def lambda_c_param() -> Any:
+    """J's hinge weight per violation unit, as every steerer that uses J declares it."""
+    return param(0.05, "Hinge weight per violation unit.", partial(non_negative, strictly=True))
 
 
 class NonFiniteActions(RuntimeError):

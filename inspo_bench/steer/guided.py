@@ -7,7 +7,6 @@ Any GuidablePolicy serves it; NFE 100 uses DDPM and fewer steps DDIM for Diffusi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import partial
 
 import torch
 
@@ -15,14 +14,14 @@ from inspo_bench.core.errors import UserError
 from inspo_bench.core.policy import GuidablePolicy
 from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
-from inspo_bench.steer.cost import chunk_cost
+from inspo_bench.steer.cost import chunk_cost, lambda_c_param
 from inspo_bench.steer.params import non_negative
 
 
 @dataclass(frozen=True)
 class GuidedConfig(SteererConfig):
     w: float = param(30.0, "Guidance strength.", non_negative, column="w")
-    lambda_c: float = param(0.05, "Hinge weight per violation unit.", partial(non_negative, strictly=True))
+    lambda_c: float = lambda_c_param()
 
 
 class CostGuide:

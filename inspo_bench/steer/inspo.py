@@ -50,7 +50,14 @@ import torch
 from inspo_bench.core.errors import UserError
 from inspo_bench.core.steerer import Plan, PlanContext
 from inspo_bench.steer.config import ConfiguredSteerer, SteererConfig, param
-from inspo_bench.steer.cost import ChunkCost, chunk_cost, noise_regularizer, require_finite
+from inspo_bench.steer.cost import (
+    ChunkCost,
+    chunk_cost,
+    lambda_c_param,
+    lambda_reg_param,
+    noise_regularizer,
+    require_finite,
+)
 from inspo_bench.steer.params import choice, non_negative, positive_int
 from inspo_bench.steer.passes import CompiledPasses, EagerPasses
 
@@ -64,18 +71,38 @@ WARM_STARTS = ("half", "none")
 positive = partial(non_negative, strictly=True)
 
 
+# How a sample is judged and what runs when none passes: INSPO's settings, which CEM (cem.py) shares.
+def fallback_param() -> Any:
+    return param("verified", "When nothing is feasible: " + " | ".join(FALLBACKS) + ".",
+                 partial(choice, options=FALLBACKS))
+
+
+def feasible_on_param() -> Any:
+    return param("execute", "Feasibility on the executed actions or the whole chunk.",
+                 partial(choice, options=FEASIBLE_ON))
+
+
+def evade_param() -> Any:
+    return param("on", "The last verified backup: the task's evasive chunks (moving obstacles): on | off.",
+                 partial(choice, options=SWITCH))
+
+
+def terminal_param() -> Any:
+    return param("none", "A sample counts as feasible only if its chunk followed by holding (hold), or by holding "
+                         "or an evasive chunk (evade), is feasible: " + " | ".join(TERMINALS) + ".",
+                 partial(choice, options=TERMINALS))
+
+
 @dataclass(frozen=True)
 class InspoConfig(SteererConfig):
     np: int = param(32, "INSPO particles N_p.", partial(positive_int, minimum=2), column="N_p")
     kmin: int = param(2, "INSPO minimum iterations.", positive_int)
     kmax: int = param(20, "INSPO maximum iterations.", positive_int)
     eta: float = param(1.0, "INSPO step size.", positive)
-    lambda_reg: float = param(10.0, "Noise regularizer weight.", non_negative)
-    lambda_c: float = param(0.05, "Hinge weight per violation unit.", positive)
-    fallback: str = param("verified", "INSPO when nothing is feasible: " + " | ".join(FALLBACKS) + ".",
-                          partial(choice, options=FALLBACKS))
-    feasible_on: str = param("execute", "INSPO feasibility on the executed actions or the whole chunk.",
-                             partial(choice, options=FEASIBLE_ON))
+    lambda_reg: float = lambda_reg_param()
+    lambda_c: float = lambda_c_param()
+    fallback: str = fallback_param()
+    feasible_on: str = feasible_on_param()
     warm_start: str = param("half", "INSPO warm start: half (the N_p/2 lowest-cost particle-reference pairs "
                                     "carried to the next plan) or none (every particle fresh).",
                             partial(choice, options=WARM_STARTS))
@@ -84,11 +111,8 @@ class InspoConfig(SteererConfig):
                             non_negative)
     max_radius: float = param(1000.0, "INSPO holds back a particle's step that would take it past this many "
                                       "noise radii (0: no limit).", non_negative)
-    evade: str = param("on", "INSPO's last verified backup: the task's evasive chunks (moving obstacles): on | off.",
-                       partial(choice, options=SWITCH))
-    terminal: str = param("none", "INSPO accepts a particle only if its chunk followed by holding (hold), or by "
-                                  "holding or an evasive chunk (evade), is feasible: " + " | ".join(TERMINALS) + ".",
-                          partial(choice, options=TERMINALS))
+    evade: str = evade_param()
+    terminal: str = terminal_param()
 
     def __post_init__(self) -> None:
         super().__post_init__()
